@@ -1,0 +1,1 @@
+"""Hydra configuration shipped with the package (used as pkg://dough_framework.conf)."""

@@ -1,0 +1,1 @@
+"""Perception: one library that every sensor's frames go through."""

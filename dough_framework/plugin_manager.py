@@ -1,0 +1,213 @@
+"""Builds the plugin manager: built-ins, installed distributions, a local folder.
+
+Load order (the ARCHITECTURE.md order): the built-in modules of ``DEFAULT_PLUGINS``,
+then every entry point of the group ``dough_framework`` (limited by the environment
+variable ``DOUGH_PLUGINS``: a comma-separated list of entry-point names, empty for
+none), then every ``*.py`` of a local plugin folder (``DOUGH_PLUGIN_DIR`` or the
+``plugin_dir`` argument). A plugin that fails to import, or implements a hook that
+does not exist, is reported by name as a warning and left out; the rest keeps working.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+import warnings
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pluggy
+
+from dough_framework import hookspecs
+from dough_framework.errors import PluginError
+from dough_framework.registry import KINDS, Entry, Params, Registry
+
+ENTRY_POINT_GROUP = "dough_framework"
+ENV_ALLOW = "DOUGH_PLUGINS"
+ENV_DIR = "DOUGH_PLUGIN_DIR"
+
+DEFAULT_PLUGINS: tuple[str, ...] = (
+    "dough_framework.plugins.start_points.centroid_2d",
+    "dough_framework.plugins.start_points.centroid_3d",
+    "dough_framework.plugins.start_points.highest_point",
+    "dough_framework.plugins.start_points.dcd",
+    "dough_framework.plugins.end_points.rays",
+    "dough_framework.plugins.shrink.push",
+    "dough_framework.plugins.targets.shapes",
+    "dough_framework.plugins.stops.fragmentation",
+    "dough_framework.plugins.stops.workspace",
+    "dough_framework.plugins.sensors.sim",
+    "dough_framework.plugins.actuators.sim",
+)
+
+#: Built-ins that are only added when their module exists (added by later work).
+OPTIONAL_DEFAULT_PLUGINS: tuple[str, ...] = (
+    "dough_framework.plugins.rigs",
+    "dough_framework.plugins.sensors.replay",
+    "dough_framework.plugins.actuators.replay",
+    "dough_framework.plugins.observers.progress",
+    "dough_framework.plugins.observers.recorder",
+    "dough_framework.plugins.observers.rerun_viewer",
+    "dough_framework.plugins.observers.report",
+    "dough_framework.plugins.sensors.realsense",
+    "dough_framework.plugins.sensors.tactile_fsr",
+    "dough_framework.plugins.actuators.widowx",
+)
+
+
+class DoughPluginManager(pluggy.PluginManager):
+    """A pluggy manager that also owns one name registry per kind of plugin."""
+
+    def __init__(self) -> None:
+        super().__init__(hookspecs.PROJECT)
+        self.add_hookspecs(hookspecs)
+        self.registries: dict[str, Registry] = {kind: Registry(kind) for kind in KINDS}
+        self.load_warnings: list[str] = []
+        self._dists: dict[str, tuple[str, str]] = {}
+
+    # ---------------------------------------------------------------- loading
+    def add_plugin(self, plugin: object, name: str, dist: tuple[str, str]) -> None:
+        """Register one plugin object and collect what it registers."""
+        self._dists[name] = dist
+        self.register(plugin, name=name)
+        for kind in KINDS:
+            hook = getattr(plugin, f"dough_register_{kind}", None)
+            if hook is not None:
+                hook(register=self._register_callback(kind, name, dist))
+
+    def _register_callback(
+        self, kind: str, provider: str, dist: tuple[str, str]
+    ) -> Callable[..., None]:
+        registry = self.registries[kind]
+
+        def register(
+            name: str,
+            factory: Callable[[Any, Any], Any],
+            config: type | None = None,
+            description: str = "",
+        ) -> None:
+            registry.add(
+                Entry(
+                    kind=kind,
+                    name=name,
+                    factory=factory,
+                    config=config or Params,
+                    description=description or (factory.__doc__ or "").strip().split("\n")[0],
+                    provider=provider,
+                    distribution=dist[0],
+                    version=dist[1],
+                )
+            )
+
+        return register
+
+    def _warn(self, message: str) -> None:
+        self.load_warnings.append(message)
+        warnings.warn(message, stacklevel=3)
+
+    def _try_add(self, load: Callable[[], object], name: str, dist: tuple[str, str]) -> None:
+        try:
+            plugin = load()
+            self.add_plugin(plugin, name, dist)
+        except PluginError as exc:  # duplicate or invalid names: the plugin is at fault
+            self._unregister_quietly(name)
+            self._warn(f"plugin {name!r} ({dist[0]}) was not loaded: {exc}")
+        except Exception as exc:  # a broken third-party plugin must not stop the rest
+            self._unregister_quietly(name)
+            self._warn(
+                f"plugin {name!r} ({dist[0]}) failed to load: {type(exc).__name__}: {exc}"
+            )
+
+    def _unregister_quietly(self, name: str) -> None:
+        plugin = self.get_plugin(name)
+        if plugin is not None:
+            self.unregister(plugin)
+
+    def load_builtins(self) -> None:
+        dist = ("dough-framework", _version("dough-framework"))
+        for module in DEFAULT_PLUGINS:
+            self.add_plugin(importlib.import_module(module), module, dist)
+        for module in OPTIONAL_DEFAULT_PLUGINS:
+            if importlib.util.find_spec(module) is not None:
+                self._try_add(lambda m=module: importlib.import_module(m), module, dist)  # type: ignore[misc]
+
+    def load_entry_points(self) -> None:
+        allow = os.environ.get(ENV_ALLOW)
+        allowed = None if allow is None else {a.strip() for a in allow.split(",") if a.strip()}
+        for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+            if allowed is not None and ep.name not in allowed:
+                continue
+            dist = (ep.dist.name, ep.dist.version) if ep.dist else ("?", "?")
+            self._try_add(ep.load, ep.name, dist)
+
+    def load_folder(self, folder: Path) -> None:
+        if not folder.is_dir():
+            self._warn(f"plugin folder {folder} does not exist; nothing loaded from it")
+            return
+        for path in sorted(folder.glob("*.py")):
+            name = f"local:{path.stem}"
+            self._try_add(lambda p=path: _import_file(p), name, (str(folder), "local"))  # type: ignore[misc]
+
+    def check(self) -> None:
+        """Report hook implementations that match no hookspec (misspelled hooks)."""
+        for name, plugin in list(self.list_name_plugin()):
+            for attr in dir(plugin):
+                if not attr.startswith("dough_"):
+                    continue
+                if self.parse_hookimpl_opts(plugin, attr) is None:
+                    continue
+                if not hasattr(self.hook, attr) or getattr(self.hook, attr).spec is None:
+                    self.unregister(plugin)
+                    self._warn(
+                        f"plugin {name!r} implements unknown hook {attr!r} (misspelled?); "
+                        "the plugin was left out"
+                    )
+                    break
+
+    # ---------------------------------------------------------------- queries
+    def registry(self, kind: str) -> Registry:
+        return self.registries[kind]
+
+    def distribution(self, plugin_name: str) -> tuple[str, str]:
+        return self._dists.get(plugin_name, ("?", "?"))
+
+
+def _version(dist: str) -> str:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def _import_file(path: Path) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(f"dough_local_plugin_{path.stem}", path)
+    if spec is None or spec.loader is None:
+        raise PluginError(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def build_plugin_manager(
+    plugin_dir: Path | None = None, extra: tuple[object, ...] = ()
+) -> DoughPluginManager:
+    """Build a fresh plugin manager with every plugin loaded and checked.
+
+    ``extra`` plugins (objects or modules) are added last, e.g. by tests.
+    """
+    pm = DoughPluginManager()
+    pm.load_builtins()
+    pm.load_entry_points()
+    folder = plugin_dir or (Path(os.environ[ENV_DIR]) if os.environ.get(ENV_DIR) else None)
+    if folder is not None:
+        pm.load_folder(folder)
+    for i, plugin in enumerate(extra):
+        pm._try_add(lambda p=plugin: p, f"extra:{i}:{getattr(plugin, '__name__', type(plugin).__name__)}", ("test", "0"))  # type: ignore[misc]
+    pm.check()
+    return pm

@@ -1,0 +1,117 @@
+"""Name registries, one per kind of plugin (start points, sensors, ...)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+from dough_framework.errors import ConfigError, PluginError
+
+if TYPE_CHECKING:
+    from dough_framework.context import RunContext
+
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
+
+#: Each kind of registry: its hook name suffix and its Hydra config group.
+KINDS: dict[str, str] = {
+    "start_points": "start_point",
+    "end_points": "end_point",
+    "shrink": "shrink",
+    "sensors": "sensor",
+    "actuators": "actuator",
+    "targets": "target",
+    "rigs": "rig",
+    "observers": "observers",
+}
+
+
+@dataclass
+class Params:
+    """Base of every plugin's params dataclass; ``name`` selects the plugin."""
+
+    name: str = ""
+
+
+class Register(Protocol):
+    """The callable a registration hook receives."""
+
+    def __call__(
+        self,
+        name: str,
+        factory: Callable[[Any, RunContext], Any],
+        config: type | None = None,
+        description: str = "",
+    ) -> None: ...
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One registered implementation."""
+
+    kind: str
+    name: str
+    factory: Callable[[Any, RunContext], Any]
+    config: type
+    description: str
+    provider: str  # plugin (module) that registered it
+    distribution: str
+    version: str
+
+
+class Registry:
+    """The implementations of one kind, by name."""
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._entries: dict[str, Entry] = {}
+
+    def add(self, entry: Entry) -> None:
+        if not NAME_RE.match(entry.name):
+            raise PluginError(
+                f"{entry.provider}: {self.kind} name {entry.name!r} must match {NAME_RE.pattern}"
+            )
+        old = self._entries.get(entry.name)
+        if old is not None:
+            raise PluginError(
+                f"{self.kind} {entry.name!r} is registered twice: by {old.provider} "
+                f"({old.distribution}) and by {entry.provider} ({entry.distribution})"
+            )
+        if not (dataclasses.is_dataclass(entry.config) and isinstance(entry.config, type)):
+            raise PluginError(f"{entry.provider}: config of {entry.name!r} must be a dataclass")
+        self._entries[entry.name] = entry
+
+    def names(self) -> list[str]:
+        return sorted(self._entries)
+
+    def entries(self) -> list[Entry]:
+        return [self._entries[n] for n in self.names()]
+
+    def get(self, name: str) -> Entry:
+        try:
+            return self._entries[name]
+        except KeyError:
+            raise ConfigError(
+                f"unknown {KINDS.get(self.kind, self.kind)} {name!r}; "
+                f"available: {', '.join(self.names()) or '(none)'}"
+            ) from None
+
+    def params(self, name: str, values: Mapping[str, Any] | None = None) -> Any:
+        """The params dataclass of ``name`` filled from ``values`` (unknown keys raise)."""
+        entry = self.get(name)
+        values = dict(values or {})
+        values.pop("name", None)
+        known = {f.name for f in dataclasses.fields(entry.config)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ConfigError(
+                f"{KINDS.get(self.kind, self.kind)} {name!r} has no parameter "
+                f"{', '.join(unknown)}; known: {', '.join(sorted(known - {'name'}))}"
+            )
+        return entry.config(name=name, **values) if "name" in known else entry.config(**values)
+
+    def create(self, name: str, ctx: RunContext, values: Mapping[str, Any] | None = None) -> Any:
+        """Build the implementation ``name`` for a run with params ``values``."""
+        return self.get(name).factory(self.params(name, values), ctx)

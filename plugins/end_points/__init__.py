@@ -1,0 +1,1 @@
+"""Built-in end_points plugins."""
