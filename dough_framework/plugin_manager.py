@@ -39,24 +39,20 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "dough_framework.plugins.end_points.rays",
     "dough_framework.plugins.shrink.push",
     "dough_framework.plugins.targets.shapes",
+    "dough_framework.plugins.rigs",
     "dough_framework.plugins.stops.fragmentation",
     "dough_framework.plugins.stops.workspace",
     "dough_framework.plugins.sensors.sim",
-    "dough_framework.plugins.actuators.sim",
-)
-
-#: Built-ins that are only added when their module exists (added by later work).
-OPTIONAL_DEFAULT_PLUGINS: tuple[str, ...] = (
-    "dough_framework.plugins.rigs",
     "dough_framework.plugins.sensors.replay",
-    "dough_framework.plugins.actuators.replay",
-    "dough_framework.plugins.observers.progress",
-    "dough_framework.plugins.observers.recorder",
-    "dough_framework.plugins.observers.rerun_viewer",
-    "dough_framework.plugins.observers.report",
     "dough_framework.plugins.sensors.realsense",
     "dough_framework.plugins.sensors.tactile_fsr",
+    "dough_framework.plugins.actuators.sim",
+    "dough_framework.plugins.actuators.replay",
     "dough_framework.plugins.actuators.widowx",
+    "dough_framework.plugins.observers.progress",
+    "dough_framework.plugins.observers.recorder",
+    "dough_framework.plugins.observers.report",
+    "dough_framework.plugins.observers.rerun_viewer",
 )
 
 
@@ -119,11 +115,11 @@ class DoughPluginManager(pluggy.PluginManager):
             self._warn(f"plugin {name!r} ({dist[0]}) was not loaded: {exc}")
         except Exception as exc:  # a broken third-party plugin must not stop the rest
             self._unregister_quietly(name)
-            self._warn(
-                f"plugin {name!r} ({dist[0]}) failed to load: {type(exc).__name__}: {exc}"
-            )
+            self._warn(f"plugin {name!r} ({dist[0]}) failed to load: {type(exc).__name__}: {exc}")
 
     def _unregister_quietly(self, name: str) -> None:
+        for registry in self.registries.values():
+            registry.remove_provider(name)
         plugin = self.get_plugin(name)
         if plugin is not None:
             self.unregister(plugin)
@@ -131,10 +127,7 @@ class DoughPluginManager(pluggy.PluginManager):
     def load_builtins(self) -> None:
         dist = ("dough-framework", _version("dough-framework"))
         for module in DEFAULT_PLUGINS:
-            self.add_plugin(importlib.import_module(module), module, dist)
-        for module in OPTIONAL_DEFAULT_PLUGINS:
-            if importlib.util.find_spec(module) is not None:
-                self._try_add(lambda m=module: importlib.import_module(m), module, dist)  # type: ignore[misc]
+            self._try_add(lambda m=module: importlib.import_module(m), module, dist)  # type: ignore[misc]
 
     def load_entry_points(self) -> None:
         allow = os.environ.get(ENV_ALLOW)
@@ -208,6 +201,10 @@ def build_plugin_manager(
     if folder is not None:
         pm.load_folder(folder)
     for i, plugin in enumerate(extra):
-        pm._try_add(lambda p=plugin: p, f"extra:{i}:{getattr(plugin, '__name__', type(plugin).__name__)}", ("test", "0"))  # type: ignore[misc]
+        pm._try_add(
+            lambda p=plugin: p,
+            f"extra:{i}:{getattr(plugin, '__name__', type(plugin).__name__)}",
+            ("test", "0"),
+        )  # type: ignore[misc]
     pm.check()
     return pm

@@ -83,6 +83,10 @@ class Registry:
             raise PluginError(f"{entry.provider}: config of {entry.name!r} must be a dataclass")
         self._entries[entry.name] = entry
 
+    def remove_provider(self, provider: str) -> None:
+        """Forget everything ``provider`` registered (used when a plugin fails to load)."""
+        self._entries = {n: e for n, e in self._entries.items() if e.provider != provider}
+
     def names(self) -> list[str]:
         return sorted(self._entries)
 

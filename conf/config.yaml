@@ -1,0 +1,23 @@
+# The default run: the simulated rig (sensor=sim actuator=sim), Play-Doh, target T4.0,
+# the paper's best policy (Highest-Point start, Target end, no shrink), T_max = 300 s.
+defaults:
+  - run_base
+  - start_point: highest_point
+  - end_point: target
+  - shrink: disabled
+  - sensor: sim
+  - actuator: sim
+  - target: t4_0
+  - rig: pinhole
+  - material: play_doh
+  - observers: [progress]
+  - _self_
+
+hydra:
+  run:
+    dir: outputs/runs/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}
+  job:
+    chdir: false

@@ -1,0 +1,84 @@
+"""The Hydra application behind ``dough run``.
+
+Every registered plugin becomes an option of its config group: its params dataclass is
+stored in Hydra's ConfigStore (``group=<kind>, name=<plugin>``) before composition, so
+``start_point=highest_point`` selects a plugin, a typo prints Hydra's "Available
+options", and ``start_point.k=abc`` is refused with the key named.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig, OmegaConf
+
+from dough_framework.config import RunParams
+from dough_framework.errors import DoughError
+from dough_framework.kernel import run_episode
+from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
+from dough_framework.registry import KINDS
+from dough_framework.sim.materials import MaterialParams
+
+CONFIG_PATH = "pkg://dough_framework.conf"
+
+
+def store_configs(pm: DoughPluginManager) -> None:
+    """Put the run schema and every plugin's params into Hydra's ConfigStore."""
+    cs = ConfigStore.instance()
+    cs.store(name="run_base", node=RunParams)
+    cs.store(group="material", name="base", node=MaterialParams)
+    for kind, group in KINDS.items():
+        for entry in pm.registry(kind).entries():
+            node = entry.config(name=entry.name)
+            if kind == "observers":
+                cs.store(group=group, name=entry.name, node=node, package=f"observers.{entry.name}")
+            else:
+                cs.store(group=group, name=entry.name, node=node)
+
+
+def resolved(cfg: DictConfig) -> dict[str, Any]:
+    """The composed config as plain data (what plugins see as ``ctx.config``)."""
+    data = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+    assert isinstance(data, dict)
+    return {str(k): v for k, v in data.items()}
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="config")
+def hydra_run(cfg: DictConfig) -> float | None:
+    """One run (one job of a sweep): the plugin manager is built inside the task."""
+    output_dir = Path(HydraConfig.get().runtime.output_dir)
+    multirun = HydraConfig.get().mode.name == "MULTIRUN"
+    try:
+        result = run_episode(resolved(cfg), output_dir, build_plugin_manager())
+    except DoughError as exc:
+        if not multirun:
+            raise
+        (output_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+        print(f"run in {output_dir} failed: {exc}", file=sys.stderr)
+        return None
+    except Exception:
+        if not multirun:
+            raise
+        (output_dir / "error.txt").write_text(traceback.format_exc())
+        print(f"run in {output_dir} failed; see {output_dir / 'error.txt'}", file=sys.stderr)
+        return None
+    last = next((r.metrics for r in reversed(result.records) if r.metrics is not None), None)
+    return None if last is None else last.iou
+
+
+def main(overrides: list[str]) -> int:
+    """``dough run [overrides]``: compose the config and run (or sweep with ``-m``)."""
+    store_configs(build_plugin_manager())
+    argv = sys.argv
+    sys.argv = ["dough run", *overrides]
+    try:
+        hydra_run()
+    finally:
+        sys.argv = argv
+    return 0

@@ -1,0 +1,56 @@
+"""The typed top-level run configuration (plugin groups are added by the Hydra app)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from dough_framework.perception.params import PerceptionParams
+from dough_framework.planning import PressParams
+
+
+@dataclass
+class StopParams:
+    """When the fragmentation stop fires: more than ``max_fragments`` pieces of at
+    least ``min_fragment_area_m2`` each (the real kinetic-sand runs stopped so)."""
+
+    enabled: bool = True
+    max_fragments: int = 1
+    min_fragment_area_m2: float = 1.0e-4
+
+
+@dataclass
+class WorkspaceParams:
+    """The box (base frame, metres) every commanded end-effector position of a stroke
+    must stay inside; checked before anything moves."""
+
+    x_min: float = 0.05
+    x_max: float = 0.32
+    y_min: float = -0.16
+    y_max: float = 0.16
+    z_min: float = 0.03
+    z_max: float = 0.25
+
+
+@dataclass
+class RunParams:
+    """Everything of a run that is not a plugin choice."""
+
+    seed: int = 0
+    t_max: float = 300.0
+    iou_min: float = 0.95
+    max_rolls: int | None = None
+    press: PressParams = field(default_factory=PressParams)
+    stop: StopParams = field(default_factory=StopParams)
+    workspace: WorkspaceParams = field(default_factory=WorkspaceParams)
+    perception: PerceptionParams = field(default_factory=PerceptionParams)
+    # Plugin choices: filled by their config groups (each a plugin's params dataclass).
+    start_point: Any = None
+    end_point: Any = None
+    shrink: Any = None
+    sensor: Any = None
+    actuator: Any = None
+    target: Any = None
+    rig: Any = None
+    material: Any = None
+    observers: Any = None
