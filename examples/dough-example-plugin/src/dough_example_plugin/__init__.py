@@ -1,0 +1,45 @@
+"""A start point for dough_framework: the highest point, nudged by seeded noise.
+
+The paper suggests "a little noise on the start point" so that repeated rolls do not
+retrace the same line. Select it with ``dough run start_point=jittered_highest``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from dough_framework import hookimpl
+from dough_framework.context import RunContext
+from dough_framework.registry import Params, Register
+from dough_framework.types import Observation, StartChoice, Target
+
+
+@dataclass
+class JitteredHighestParams(Params):
+    """``sigma_m``: standard deviation of the xy jitter in metres."""
+
+    sigma_m: float = 0.003
+
+
+def make_jittered_highest(
+    params: JitteredHighestParams, ctx: RunContext
+) -> Callable[[Observation, Target], StartChoice | None]:
+    """Highest point of the dough cloud plus Gaussian xy noise."""
+    rng = ctx.rng("jittered_highest")
+
+    def choose(obs: Observation, target: Target) -> StartChoice | None:
+        if len(obs.cloud) == 0:
+            return None
+        x, y, z = obs.cloud[int(np.argmax(obs.cloud[:, 2]))]
+        dx, dy = rng.normal(0.0, params.sigma_m, size=2)
+        return StartChoice(point=(float(x + dx), float(y + dy), float(z)))
+
+    return choose
+
+
+@hookimpl
+def dough_register_start_points(register: Register) -> None:
+    register("jittered_highest", make_jittered_highest, config=JitteredHighestParams)
