@@ -14,7 +14,9 @@ from pathlib import Path
 from typing import Any
 
 import hydra
+from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
+from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
@@ -47,6 +49,18 @@ def resolved(cfg: DictConfig) -> dict[str, Any]:
     data = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
     assert isinstance(data, dict)
     return {str(k): v for k, v in data.items()}
+
+
+def compose_config(
+    overrides: list[str] | None = None, pm: DoughPluginManager | None = None
+) -> dict[str, Any]:
+    """The resolved run config for ``overrides``, composed as ``dough run`` would (for
+    library use: tests, calibration, replay)."""
+    store_configs(pm or build_plugin_manager())
+    GlobalHydra.instance().clear()
+    with initialize_config_module("dough_framework.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=list(overrides or []))
+    return resolved(cfg)
 
 
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="config")

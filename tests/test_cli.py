@@ -1,0 +1,71 @@
+"""The `dough` command line as a user runs it (subprocesses, real config)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+DOUGH = [sys.executable, "-m", "dough_framework.cli"]
+
+
+def _dough(*args: str, cwd: Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*DOUGH, *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=env
+    )
+
+
+def test_plugins_lists_every_kind(tmp_path: Path) -> None:
+    proc = _dough("plugins", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for kind, name in [
+        ("start_point", "dcd"),
+        ("end_point", "current"),
+        ("shrink", "side"),
+        ("sensor", "sim"),
+        ("actuator", "sim"),
+        ("target", "circle"),
+        ("rig", "original"),
+        ("observers", "progress"),
+    ]:
+        assert any(line.split()[:2] == [kind, name] for line in proc.stdout.splitlines()), (kind, name)
+    assert "warning" not in proc.stderr
+
+
+def test_unknown_option_prints_the_available_ones(tmp_path: Path) -> None:
+    proc = _dough("run", "start_point=highestpoint", cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "Available options in 'start_point'" in proc.stderr
+    assert "highest_point" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_wrong_param_type_names_the_key(tmp_path: Path) -> None:
+    proc = _dough("run", "t_max=soon", cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "t_max" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_short_run_prints_one_line_per_iteration(tmp_path: Path) -> None:
+    proc = _dough(
+        "run", "max_rolls=2", "observers=[progress]", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("iter")]
+    assert len(lines) == 3 and "IoU" in lines[0] and "STOP: max rolls" in lines[-1]
+
+
+def test_perceive_rejects_a_non_image_in_one_line(tmp_path: Path) -> None:
+    bogus = tmp_path / "notes.png"
+    bogus.write_text("this is not an image")
+    proc = _dough("perceive", str(bogus), cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "notes.png" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_help_lists_subcommands(tmp_path: Path) -> None:
+    proc = _dough("--help", cwd=tmp_path, env={**os.environ})
+    assert proc.returncode == 0
+    for sub in ("run", "plugins", "perceive", "replay", "report", "calibrate", "tactile"):
+        assert sub in proc.stdout
