@@ -51,15 +51,24 @@ def resolved(cfg: DictConfig) -> dict[str, Any]:
     return {str(k): v for k, v in data.items()}
 
 
+def search_path_overrides(pm: DoughPluginManager) -> list[str]:
+    """The ``hydra.searchpath`` override for the presets that plugins ship."""
+    paths = [path for paths in pm.hook.dough_config_paths() for path in paths]
+    return [f"hydra.searchpath=[{','.join(paths)}]"] if paths else []
+
+
 def compose_config(
     overrides: list[str] | None = None, pm: DoughPluginManager | None = None
 ) -> dict[str, Any]:
     """The resolved run config for ``overrides``, composed as ``dough run`` would (for
     library use: tests, calibration, replay)."""
-    store_configs(pm or build_plugin_manager())
+    pm = pm or build_plugin_manager()
+    store_configs(pm)
     GlobalHydra.instance().clear()
     with initialize_config_module("dough_framework.conf", version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides or []))
+        cfg = compose(
+            config_name="config", overrides=[*search_path_overrides(pm), *(overrides or [])]
+        )
     return resolved(cfg)
 
 
@@ -88,9 +97,10 @@ def hydra_run(cfg: DictConfig) -> float | None:
 
 def main(overrides: list[str]) -> int:
     """``dough run [overrides]``: compose the config and run (or sweep with ``-m``)."""
-    store_configs(build_plugin_manager())
+    pm = build_plugin_manager()
+    store_configs(pm)
     argv = sys.argv
-    sys.argv = ["dough run", *overrides]
+    sys.argv = ["dough run", *search_path_overrides(pm), *overrides]
     try:
         hydra_run()
     finally:

@@ -124,6 +124,16 @@ def dough_register_observers(register: Register) -> None:
 # --------------------------------------------------------------------------------------
 
 
+@hookspec
+def dough_config_paths() -> list[str]:
+    """Return Hydra config search paths (e.g. ``["pkg://my_plugin.conf"]``) of YAML
+    presets a plugin ships (a ``material/`` or ``experiment/`` file, say).
+
+    Called once before Hydra composes; every returned path is appended to
+    ``hydra.searchpath``, after the framework's own ``conf/``.
+    """
+
+
 @hookspec(historic=True)
 def dough_configure(config: dict[str, Any]) -> None:
     """Receive the resolved run configuration (plain dict) before a run starts.
