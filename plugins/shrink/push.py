@@ -1,0 +1,126 @@
+"""Shrink actions: push dough that lies outside the target back toward its centre.
+
+When some dough outline vertex lies more than ``tolerance_m`` outside the target
+outline, the farthest such vertex F is pushed toward the target centre C: the pin
+starts ``pin_offset_m`` behind F (away from C) and ends ``end_inset_m`` inside the
+target outline on the line F -> C, on the plate (end-effector z = ``press(0.0)``).
+The plan's policy points are F and that end point at z = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from dough_framework import hookimpl
+from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError
+from dough_framework.geometry import ray_polygon_distance, signed_distance
+from dough_framework.registry import Params, Register
+from dough_framework.types import ActionKind, Observation, Plan, Stroke, Target
+
+ShrinkPolicy = Callable[[Observation, Target, Callable[[float], float]], Plan | None]
+
+
+@dataclass
+class ShrinkParams(Params):
+    """``tolerance_m``: how far (m) outside the target the dough may reach before a
+    shrink fires (original: 4 px, about 4 mm, the printed outline's width);
+    ``end_inset_m``: the pin centre stops this far inside the outline (original: 4 px);
+    ``pin_offset_m``: the pin centre starts this far behind the farthest outside point
+    (Forward-Shrink: 10 mm; Side-Shrink: 29.5 mm, half the pin length)."""
+
+    name: str = "forward"
+    tolerance_m: float = 0.004
+    end_inset_m: float = 0.004
+    pin_offset_m: float = 0.010
+
+
+@dataclass
+class SideShrinkParams(ShrinkParams):
+    name: str = "side"
+    pin_offset_m: float = 0.0295
+
+
+@dataclass
+class DisabledShrinkParams(Params):
+    name: str = "disabled"
+
+
+def make_disabled(params: DisabledShrinkParams, ctx: RunContext) -> ShrinkPolicy:
+    """Shrink-Disabled: never shrink."""
+
+    def never(obs: Observation, target: Target, press: Callable[[float], float]) -> None:
+        return None
+
+    return never
+
+
+def make_push(
+    kind: ActionKind, pin_along_motion: bool
+) -> Callable[[ShrinkParams, RunContext], ShrinkPolicy]:
+    """A factory for one shrink variant (the stroke kind and the pin orientation)."""
+
+    def factory(params: ShrinkParams, ctx: RunContext) -> ShrinkPolicy:
+        if min(params.tolerance_m, params.end_inset_m, params.pin_offset_m) < 0.0:
+            raise ConfigError(
+                f"shrink {params.name}: tolerance_m, end_inset_m and pin_offset_m must be >= 0"
+            )
+
+        def shrink(
+            obs: Observation, target: Target, press: Callable[[float], float]
+        ) -> Plan | None:
+            if len(obs.outline) < 3:
+                return None
+            outside = signed_distance(obs.outline, target.outline)
+            i = int(np.argmax(outside))
+            if not outside[i] > params.tolerance_m:
+                return None
+            f = np.asarray(obs.outline[i], dtype=np.float64)
+            to_center = np.asarray(target.center[:2], dtype=np.float64) - f
+            length = float(np.hypot(*to_center))
+            if length == 0.0:
+                return None
+            u = to_center / length
+            enter = ray_polygon_distance(f, u, target.outline, "first")
+            if enter is None:
+                return None  # the centre is not behind the outline seen from F
+            e = f + (enter + params.end_inset_m) * u
+            s = f - params.pin_offset_m * u
+            z = press(0.0)
+            stroke = Stroke(
+                kind=kind,
+                start=(float(s[0]), float(s[1]), z),
+                end=(float(e[0]), float(e[1]), z),
+                yaw=math.atan2(float(u[1]), float(u[0])),
+                pin_along_motion=pin_along_motion,
+            )
+            return Plan(
+                start=(float(f[0]), float(f[1]), 0.0),
+                end=(float(e[0]), float(e[1]), 0.0),
+                stroke=stroke,
+            )
+
+        return shrink
+
+    return factory
+
+
+@hookimpl
+def dough_register_shrink(register: Register) -> None:
+    register("disabled", make_disabled, config=DisabledShrinkParams, description="never shrink")
+    register(
+        "forward",
+        make_push("shrink_forward", pin_along_motion=False),
+        config=ShrinkParams,
+        description="push outside dough back with the pin across the motion",
+    )
+    register(
+        "side",
+        make_push("shrink_side", pin_along_motion=True),
+        config=SideShrinkParams,
+        description="push outside dough back with the pin's end face",
+    )

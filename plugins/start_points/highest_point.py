@@ -1,0 +1,71 @@
+"""Highest-Point start point: the top of the dough cloud after a spike filter."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from dough_framework import hookimpl
+from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError
+from dough_framework.registry import Params, Register
+from dough_framework.types import FloatArray, Observation, StartChoice, Target
+
+
+@dataclass
+class HighestPointParams(Params):
+    """``neighbours``: each point's height is the median z of its ``neighbours`` nearest
+    cloud points in xy (itself included) before the maximum is taken; the default 9 is a
+    3 x 3 patch of the 4 mm voxel grid, so single-voxel spikes and holes cannot win.
+    ``neighbours=1`` is the original's raw extreme point. ``plateau_m``: points within this
+    height of the maximum count as tied; S is the tied point nearest their mean xy."""
+
+    name: str = "highest_point"
+    neighbours: int = 9
+    plateau_m: float = 0.0005
+
+
+def smoothed_heights(cloud: FloatArray, neighbours: int) -> FloatArray:
+    """Median z of each point's ``neighbours`` nearest points in xy."""
+    k = min(neighbours, len(cloud))
+    if k == 1:
+        return np.asarray(cloud[:, 2].copy())
+    _, idx = cKDTree(cloud[:, :2]).query(cloud[:, :2], k=k)
+    return np.asarray(np.median(cloud[idx, 2], axis=1))
+
+
+def make_highest_point(
+    params: HighestPointParams, ctx: RunContext
+) -> Callable[[Observation, Target], StartChoice | None]:
+    """S = highest point of the filtered cloud (median height over xy neighbours)."""
+    if params.neighbours < 1 or params.plateau_m < 0.0:
+        raise ConfigError(
+            "start_point highest_point: need neighbours >= 1 and plateau_m >= 0, got "
+            f"neighbours={params.neighbours}, plateau_m={params.plateau_m}"
+        )
+
+    def start(obs: Observation, target: Target) -> StartChoice | None:
+        if len(obs.cloud) == 0:
+            return None
+        h = smoothed_heights(obs.cloud, params.neighbours)
+        top = float(h.max())
+        tied = np.flatnonzero(h >= top - params.plateau_m)
+        xy = obs.cloud[tied, :2]
+        best = tied[int(np.argmin(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1)))]
+        x, y = (float(v) for v in obs.cloud[best, :2])
+        return StartChoice(point=(x, y, float(h[best])))
+
+    return start
+
+
+@hookimpl
+def dough_register_start_points(register: Register) -> None:
+    register(
+        "highest_point",
+        make_highest_point,
+        config=HighestPointParams,
+        description="highest point of the dough cloud after a median spike filter",
+    )
