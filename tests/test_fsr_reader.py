@@ -1,0 +1,225 @@
+"""The FSR reader against a fake board on a pty pair (the host side is the real code)."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import select
+import struct
+import termios
+import threading
+import time
+import tty
+from collections.abc import Iterator
+
+import pytest
+from dough_framework.plugins.sensors.tactile_fsr import FsrReader
+
+from dough_framework.errors import HardwareError
+from dough_framework.fsr import Divider, adc_to_newtons
+
+DIVIDER = Divider(r_ref_ohm=3000.0, v_cc=5.0)
+READY = b"READY,fsr_reader,1.0.0\r\n"
+
+
+class FakeBoard:
+    """The board side of a pty pair, run by a daemon thread.
+
+    The master is in packet mode, so the board sees the host open the port (pyserial
+    flushes its input then: ``TIOCPKT_FLUSHREAD``), the pty's stand-in for the UNO's
+    DTR reset. On open the board sends what a real one may still have buffered (an old
+    line and one cut off), pauses like the bootloader, announces READY and streams
+    ``F,<seq>,<adc>`` from 0 when ``streaming``. It answers ``?`` with READY when
+    ``answers_poke`` (a board that does not reset on open).
+    """
+
+    def __init__(self, resets_on_open: bool = True, answers_poke: bool = False) -> None:
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        fcntl.ioctl(self.master, termios.TIOCPKT, struct.pack("i", 1))
+        self.path = os.ttyname(self.slave)
+        self.resets_on_open = resets_on_open
+        self.answers_poke = answers_poke
+        self.pokes = 0
+        self.seq = 0
+        self.adc = 512
+        self.streaming = False
+        self.unplugged = False
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def write(self, data: bytes) -> None:
+        with self._lock:
+            if not self.unplugged:
+                os.write(self.master, data)
+
+    def reset(self) -> None:
+        """The bootloader pause, then READY and counting from 0."""
+        time.sleep(0.03)
+        with self._lock:
+            self.seq = 0
+            if not self.unplugged:
+                os.write(self.master, READY)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            if not self.unplugged and select.select([self.master], [], [], 0.002)[0]:
+                packet = os.read(self.master, 256)
+                if packet[0] & termios.TIOCPKT_FLUSHREAD and self.resets_on_open:
+                    self.write(b"F,901,100\r\nF,902,1")
+                    self.reset()
+                if packet[0] == 0 and b"?" in packet[1:] and self.answers_poke:
+                    self.pokes += 1
+                    self.write(READY)
+            if self.streaming:
+                with self._lock:
+                    line = b"F,%d,%d\r\n" % (self.seq, self.adc)
+                    self.seq += 1
+                self.write(line)
+                time.sleep(0.002)
+
+    def unplug(self) -> None:
+        with self._lock:
+            self.unplugged = True
+            os.close(self.master)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        if not self.unplugged:
+            os.close(self.master)
+        os.close(self.slave)
+
+
+@pytest.fixture
+def board() -> Iterator[FakeBoard]:
+    b = FakeBoard()
+    yield b
+    b.close()
+
+
+def open_reader(board: FakeBoard, **kw: float) -> FsrReader:
+    return FsrReader(
+        board.path,
+        DIVIDER,
+        ready_timeout_s=kw.get("ready_timeout_s", 2.0),
+        stale_s=kw.get("stale_s", 0.5),
+    )
+
+
+def wait_for(pred: object, timeout_s: float = 2.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pred():  # type: ignore[operator]
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.005)
+
+
+def test_the_reset_on_open_and_stale_output_are_handled(board: FakeBoard) -> None:
+    board.streaming = True
+    reader = open_reader(board)
+    try:
+        first = reader.wait_newer(-1.0, 2.0)
+        assert first.seq == 0  # nothing from before READY leaked through
+        assert reader.stats.before_ready == 2  # the old line and the one cut by the reset
+        assert reader.stats.firmware_version == "1.0.0"
+        wait_for(lambda: reader.stats.readings >= 20)
+        latest = reader.latest()
+        assert latest.adc == 512
+        assert latest.force_n == pytest.approx(adc_to_newtons(512, DIVIDER))
+        assert latest.resistance_ohm == pytest.approx(3000.0 * (1023 - 512) / 512)
+        assert reader.stats.garbage == 0
+        assert reader.stats.dropped == 0
+    finally:
+        reader.close()
+
+
+def test_garbage_partial_lines_and_gaps_are_counted(board: FakeBoard) -> None:
+    reader = open_reader(board)
+    try:
+        board.write(b"F,0,100\r\nF,1,101\r\n")
+        board.write(b"\x00\xffnoise\r\n")  # line noise
+        board.write(b"F,abc,12\r\n")  # not a number
+        board.write(b"F,2,4000\r\n")  # beyond the 10-bit ADC
+        board.write(b"F,2\r\n")  # partial
+        board.write(b"x" * 100)  # a run with no newline at all
+        board.write(b"\r\nF,5,103\r\n")  # seq 2..4 lost
+        wait_for(lambda: reader.stats.readings >= 3)
+        assert [r.seq for r in reader.history()] == [0, 1, 5]
+        assert reader.stats.garbage == 5  # noise, abc, 4000, partial, overlong
+        assert reader.stats.dropped == 3
+        assert reader.latest().adc == 103
+    finally:
+        reader.close()
+
+
+def test_a_reset_mid_stream_restarts_the_sequence(board: FakeBoard) -> None:
+    board.streaming = True
+    reader = open_reader(board)
+    try:
+        wait_for(lambda: reader.stats.readings >= 30)
+        board.reset()
+        wait_for(lambda: reader.stats.resets == 1)
+        time.sleep(0.02)
+        assert reader.stats.resets == 1
+        mark = reader.latest().stamp
+        after = reader.wait_newer(mark, 2.0)
+        assert after.seq < 30  # counting again from 0
+        assert reader.stats.dropped == 0
+        stamps = [r.stamp for r in reader.collect(0.05)]
+        assert stamps == sorted(stamps) and len(stamps) >= 2
+    finally:
+        reader.close()
+
+
+def test_unplugging_raises_a_hardware_error(board: FakeBoard) -> None:
+    board.streaming = True
+    reader = open_reader(board)
+    try:
+        wait_for(lambda: reader.stats.readings >= 5)
+        board.unplug()
+        with pytest.raises(HardwareError, match="disconnected"):
+            reader.wait_newer(time.monotonic() + 10.0, 2.0)
+        with pytest.raises(HardwareError, match=board.path):
+            reader.latest()
+    finally:
+        reader.close()
+
+
+def test_a_silent_board_goes_stale(board: FakeBoard) -> None:
+    reader = open_reader(board, stale_s=0.1)
+    try:
+        board.write(b"F,0,300\r\n")
+        wait_for(lambda: reader.stats.readings == 1)
+        time.sleep(0.15)
+        with pytest.raises(HardwareError, match="no reading for 0.1 s"):
+            reader.latest()
+    finally:
+        reader.close()
+
+
+def test_no_ready_line_is_a_clear_error() -> None:
+    board = FakeBoard(resets_on_open=False)
+    board.streaming = True  # streams readings but never announces itself
+    try:
+        with pytest.raises(HardwareError, match="no 'READY,fsr_reader") as info:
+            open_reader(board, ready_timeout_s=0.3)
+        assert "115200" in str(info.value) and "firmware/fsr_reader" in str(info.value)
+    finally:
+        board.close()
+
+
+def test_a_board_that_did_not_reset_is_asked_for_its_ready_line() -> None:
+    board = FakeBoard(resets_on_open=False, answers_poke=True)
+    try:
+        reader = open_reader(board, ready_timeout_s=0.6)
+        assert board.pokes == 1
+        reader.close()
+    finally:
+        board.close()
+
+
+def test_a_missing_port_names_the_port_and_the_dialout_group() -> None:
+    with pytest.raises(HardwareError, match="/dev/ttyNOPE0.*dialout"):
+        FsrReader("/dev/ttyNOPE0", DIVIDER, ready_timeout_s=0.1)
