@@ -5,11 +5,13 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
+from scipy.spatial import ConvexHull
 
 from dough_framework.context import RunContext
 from dough_framework.dcd import dcd
@@ -19,6 +21,8 @@ from dough_framework.geometry import (
     distance_to_outline,
     equivalent_radius,
     fill_polygon,
+    points_in_polygon,
+    polygon_centroid,
     signed_distance,
 )
 from dough_framework.plugin_manager import DoughPluginManager
@@ -227,7 +231,7 @@ def test_centroid_3d_follows_the_thick_side(ctx: RunContext) -> None:
 def test_dcd_start_is_the_steepest_cloud_point(ctx: RunContext) -> None:
     obs = dome(CENTER + [0.015, 0.0], 0.03, 0.025, 0.016)
     target = circle_target()
-    s = make(ctx, "start_points", "dcd")(obs, target)
+    s = make(ctx, "start_points", "dcd", spacing_m=SPACING)(obs, target)
     i = int(np.flatnonzero(np.all(obs.cloud == np.asarray(s.point), axis=1))[0])
     lattice = fill_polygon(target.outline, SPACING)
     disc = np.column_stack([lattice, np.zeros(len(lattice))])
@@ -243,7 +247,7 @@ def test_dcd_rolls_toward_the_uncovered_target(ctx: RunContext) -> None:
     lattice = fill_polygon(target.outline, SPACING)
     east = lattice[lattice[:, 0] > CENTER[0] + 0.01]  # a thin sheet on the east part
     obs = with_cloud(target.outline, np.column_stack([east, np.full(len(east), 0.001)]))
-    s = make(ctx, "start_points", "dcd")(obs, target)
+    s = make(ctx, "start_points", "dcd", spacing_m=SPACING)(obs, target)
     assert s.direction == pytest.approx((-1.0, 0.0), abs=1e-6)
     assert s.point[0] == pytest.approx(east[:, 0].min())  # on the sheet's west edge
 
@@ -411,3 +415,52 @@ def test_results_do_not_touch_the_input(ctx: RunContext) -> None:
     make(ctx, "shrink", "side")(obs, target, press)
     np.testing.assert_array_equal(obs.cloud, before[0])
     np.testing.assert_array_equal(obs.outline, before[1])
+
+
+# ------------------------------------------------------------------ real clouds
+
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
+CAPTURES = REFERENCE / "robotic-dough-shaping" / "captures" / "dough-colors"
+#: cloud (camera depth-optical frame) -> robot base, with the rig's measured z correction
+CAMERA_TO_BASE = np.array(
+    [
+        [0.08870469, -0.9955393, -0.03213995, 0.175572],
+        [-0.99605734, -0.08862224, -0.0039837, 0.0246511],
+        [0.00111761, 0.03236661, -0.99947544, 0.595534 + 0.005468627771547538],
+    ]
+)
+
+
+def real_observation(name: str) -> Observation:
+    path = CAPTURES / f"pc-{name}.npy"
+    if not path.is_file():
+        pytest.skip(f"reference capture {path} is not available")
+    cloud = np.load(path, allow_pickle=False) @ CAMERA_TO_BASE[:, :3].T + CAMERA_TO_BASE[:, 3]
+    hull = ConvexHull(cloud[:, :2])
+    return with_cloud(cloud[hull.vertices, :2], cloud)
+
+
+@pytest.mark.parametrize(
+    "name", [f"{c}{i}" for c in ("green", "orange", "purple") for i in (1, 2, 3)]
+)
+def test_start_and_end_points_on_real_clouds(ctx: RunContext, name: str) -> None:
+    obs = real_observation(name)
+    z = obs.cloud[:, 2]
+    # centre the target on the blob so every policy has room to roll
+    target = circle_target(center=polygon_centroid(obs.outline))
+    raw = make(ctx, "start_points", "highest_point", neighbours=1, plateau_m=0.0)(obs, target)
+    assert raw.point[2] == z.max()
+    robust = make(ctx, "start_points", "highest_point")(obs, target)
+    assert np.percentile(z, 90) <= robust.point[2] <= z.max()
+    c3 = make(ctx, "start_points", "centroid_3d")(obs, target)
+    assert points_in_polygon(np.asarray(c3.point[:2]), obs.outline)[0]
+    assert 0.0 < c3.point[2] < z.max()
+    d = make(ctx, "start_points", "dcd")(obs, target)
+    assert any(np.array_equal(p, d.point) for p in obs.cloud)
+    assert math.hypot(*d.direction) == pytest.approx(1.0)
+    for start in (robust, c3):
+        for end in ("target", "current"):
+            e = make(ctx, "end_points", end)(obs, target, start)
+            assert e is not None
+            outline = target.outline if end == "target" else obs.outline
+            assert distance_to_outline(np.asarray(e), outline)[0] < 1e-9

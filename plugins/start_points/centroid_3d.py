@@ -26,11 +26,13 @@ class Centroid3DParams(Params):
     ``(sum h x, sum h y) / sum h`` and ``z = sum h^2 / (2 sum h)`` (each column's own
     centre of mass is at h/2). ``weighting="point"``: the plain mean of the points, which
     under-counts thick regions (one surface point per column) and puts z on the surface.
+    ``cell_m`` only has to exceed the xy jitter of points stacked in one column (voxel
+    clouds); 3 mm is twice the reference clouds' 1.5 mm point spacing.
     """
 
     name: str = "centroid_3d"
     weighting: str = "column"
-    cell_m: float = 0.004
+    cell_m: float = 0.003
 
 
 def column_heights(cloud: FloatArray, cell: float) -> tuple[FloatArray, FloatArray]:

@@ -26,12 +26,13 @@ from dough_framework.types import FloatArray, Observation, StartChoice, Target
 class DCDStartParams(Params):
     """``alpha`` multiplies squared distances in units of ``scale_m`` (metres; None =
     the target's equivalent radius, so the target is unit-scale as the paper's
-    ``alpha = 1000`` assumes). ``spacing_m``: lattice pitch of the target disc (4 mm
-    matches the cloud's voxel grid, which keeps the two densities comparable)."""
+    ``alpha = 1000`` assumes). ``spacing_m``: lattice pitch of the target disc; match
+    it to the cloud's xy point spacing (1.5 mm in the reference captures) so the two
+    densities are comparable."""
 
     name: str = "dcd"
     alpha: float = 1000.0
-    spacing_m: float = 0.004
+    spacing_m: float = 0.0015
     scale_m: float | None = None
 
 

@@ -19,9 +19,11 @@ from dough_framework.types import FloatArray, Observation, StartChoice, Target
 class HighestPointParams(Params):
     """``neighbours``: each point's height is the median z of its ``neighbours`` nearest
     cloud points in xy (itself included) before the maximum is taken; the default 9 is a
-    3 x 3 patch of the 4 mm voxel grid, so single-voxel spikes and holes cannot win.
-    ``neighbours=1`` is the original's raw extreme point. ``plateau_m``: points within this
-    height of the maximum count as tied; S is the tied point nearest their mean xy."""
+    3 x 3 patch of the cloud's grid, so single-point spikes and holes cannot win.
+    ``plateau_m``: points within this height of the maximum count as tied and S is the
+    tied point nearest their mean xy (the real clouds' z sit on a 1 mm lattice, so a flat
+    top has many maxima). ``neighbours=1, plateau_m=0`` is the original's raw extreme
+    point."""
 
     name: str = "highest_point"
     neighbours: int = 9
