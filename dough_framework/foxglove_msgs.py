@@ -1,0 +1,187 @@
+"""Frames as Foxglove's well-known protobuf messages (what Foxglove and Rerun display).
+
+Encoders turn numpy images, intrinsics, extrinsics and clouds into ``foxglove.*``
+messages; decoders turn them back and raise ``ValueError`` (with what is wrong) on a
+message that does not describe what it claims. Colour travels as ``rgb8`` (frames are
+BGR in memory), depth as ``16UC1`` in the sensor's depth units.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+from foxglove_schemas_protobuf.PointCloud_pb2 import PointCloud
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+from google.protobuf import descriptor_pb2
+from google.protobuf.descriptor import FileDescriptor
+from google.protobuf.message import Message
+from scipy.spatial.transform import Rotation
+
+from dough_framework.types import CameraIntrinsics, FloatArray, UInt8Array, UInt16Array
+
+BASE_FRAME = "wx250s/base_link"
+CAMERA_FRAME = "camera_color_optical_frame"
+
+#: Every protobuf message class a recording uses, by its schema name.
+SCHEMAS: dict[str, type[Message]] = {
+    cls.DESCRIPTOR.full_name: cls
+    for cls in (RawImage, CameraCalibration, FrameTransform, PointCloud)
+}
+
+_FLOAT_TYPES: dict[np.dtype[Any], Any] = {
+    np.dtype(np.float32): PackedElementField.FLOAT32,
+    np.dtype(np.float64): PackedElementField.FLOAT64,
+}
+
+
+def file_descriptor_set(cls: type[Message]) -> bytes:
+    """The serialized ``FileDescriptorSet`` of ``cls`` and its imports (MCAP schema data)."""
+    fds = descriptor_pb2.FileDescriptorSet()
+    seen: set[str] = set()
+
+    def add(fd: FileDescriptor) -> None:
+        if fd.name in seen:
+            return
+        seen.add(fd.name)
+        for dep in fd.dependencies:
+            add(dep)
+        fd.CopyToProto(fds.file.add())
+
+    add(cls.DESCRIPTOR.file)
+    return fds.SerializeToString()
+
+
+def color_message(image_bgr: UInt8Array, stamp_ns: int) -> RawImage:
+    """A BGR ``(H, W, 3) uint8`` image as an ``rgb8`` RawImage."""
+    h, w = image_bgr.shape[:2]
+    msg = RawImage(
+        frame_id=CAMERA_FRAME,
+        width=w,
+        height=h,
+        encoding="rgb8",
+        step=3 * w,
+        data=np.ascontiguousarray(image_bgr[..., ::-1]).tobytes(),
+    )
+    msg.timestamp.FromNanoseconds(stamp_ns)
+    return msg
+
+
+def depth_message(depth: UInt16Array, stamp_ns: int) -> RawImage:
+    """A ``(H, W) uint16`` depth image as a ``16UC1`` RawImage (little endian)."""
+    h, w = depth.shape
+    msg = RawImage(
+        frame_id=CAMERA_FRAME,
+        width=w,
+        height=h,
+        encoding="16UC1",
+        step=2 * w,
+        data=np.ascontiguousarray(depth, dtype="<u2").tobytes(),
+    )
+    msg.timestamp.FromNanoseconds(stamp_ns)
+    return msg
+
+
+def image_from_message(msg: RawImage) -> UInt8Array | UInt16Array:
+    """The numpy image of an ``rgb8`` (returned BGR) or ``16UC1`` RawImage."""
+    layouts: dict[str, tuple[np.dtype[Any], int]] = {
+        "rgb8": (np.dtype(np.uint8), 3),
+        "16UC1": (np.dtype("<u2"), 1),
+    }
+    if msg.encoding not in layouts:
+        raise ValueError(f"image encoding {msg.encoding!r} is not rgb8 or 16UC1")
+    dtype, channels = layouts[msg.encoding]
+    row = msg.width * channels * dtype.itemsize
+    if msg.step != row or len(msg.data) != row * msg.height:
+        raise ValueError(
+            f"{msg.encoding} image of {msg.width}x{msg.height} has step {msg.step} and "
+            f"{len(msg.data)} bytes; expected step {row} and {row * msg.height} bytes"
+        )
+    flat = np.frombuffer(msg.data, dtype=dtype)
+    if channels == 3:
+        return np.ascontiguousarray(flat.reshape(msg.height, msg.width, 3)[..., ::-1])
+    return flat.reshape(msg.height, msg.width).astype(np.uint16)
+
+
+def calibration_message(intr: CameraIntrinsics, stamp_ns: int) -> CameraCalibration:
+    """Pinhole intrinsics without distortion as a CameraCalibration."""
+    k = intr.as_matrix()
+    p = np.zeros((3, 4))
+    p[:, :3] = k
+    msg = CameraCalibration(
+        frame_id=CAMERA_FRAME,
+        width=intr.width,
+        height=intr.height,
+        distortion_model="plumb_bob",
+        D=[0.0] * 5,
+        K=k.ravel().tolist(),
+        R=np.eye(3).ravel().tolist(),
+        P=p.ravel().tolist(),
+    )
+    msg.timestamp.FromNanoseconds(stamp_ns)
+    return msg
+
+
+def intrinsics_from_message(msg: CameraCalibration, depth_scale: float) -> CameraIntrinsics:
+    """The CameraIntrinsics of a CameraCalibration (``depth_scale`` is not part of it)."""
+    if len(msg.K) != 9:
+        raise ValueError(f"camera calibration has {len(msg.K)} K entries, expected 9")
+    k = list(msg.K)
+    return CameraIntrinsics(
+        width=msg.width,
+        height=msg.height,
+        fx=k[0],
+        fy=k[4],
+        cx=k[2],
+        cy=k[5],
+        depth_scale=depth_scale,
+    )
+
+
+def transform_message(camera_to_base: FloatArray, stamp_ns: int) -> FrameTransform:
+    """The camera optical frame's pose in the base frame as a FrameTransform (for
+    viewers: the rotation is orthonormalised into a quaternion)."""
+    msg = FrameTransform(parent_frame_id=BASE_FRAME, child_frame_id=CAMERA_FRAME)
+    msg.timestamp.FromNanoseconds(stamp_ns)
+    t = camera_to_base[:3, 3]
+    msg.translation.x, msg.translation.y, msg.translation.z = (float(v) for v in t)
+    x, y, z, w = Rotation.from_matrix(camera_to_base[:3, :3]).as_quat()
+    msg.rotation.x, msg.rotation.y, msg.rotation.z, msg.rotation.w = x, y, z, w
+    return msg
+
+
+def cloud_message(points: FloatArray, stamp_ns: int, frame_id: str, dtype: type) -> PointCloud:
+    """An ``(N, 3)`` cloud as a PointCloud with x, y, z fields of ``dtype``
+    (float32 or float64)."""
+    data = np.ascontiguousarray(points, dtype=np.dtype(dtype).newbyteorder("<"))
+    kind = _FLOAT_TYPES[np.dtype(dtype)]
+    size = data.dtype.itemsize
+    msg = PointCloud(
+        frame_id=frame_id,
+        point_stride=3 * size,
+        fields=[
+            PackedElementField(name=n, offset=i * size, type=kind) for i, n in enumerate("xyz")
+        ],
+        data=data.tobytes(),
+    )
+    msg.timestamp.FromNanoseconds(stamp_ns)
+    msg.pose.orientation.w = 1.0
+    return msg
+
+
+def points_from_message(msg: PointCloud) -> FloatArray:
+    """The ``(N, 3) float64`` points of a PointCloud written by :func:`cloud_message`."""
+    kinds = {f.type for f in msg.fields}
+    names = [f.name for f in msg.fields]
+    if names != ["x", "y", "z"] or len(kinds) != 1:
+        raise ValueError(f"point cloud fields {names} are not x, y, z of one type")
+    dtype = next((d for d, k in _FLOAT_TYPES.items() if k in kinds), None)
+    if dtype is None or msg.point_stride != 3 * dtype.itemsize:
+        raise ValueError(f"point cloud of stride {msg.point_stride} is not packed x, y, z floats")
+    if len(msg.data) % msg.point_stride:
+        raise ValueError(f"point cloud data of {len(msg.data)} bytes is not whole points")
+    flat = np.frombuffer(msg.data, dtype=dtype.newbyteorder("<"))
+    return flat.reshape(-1, 3).astype(np.float64)

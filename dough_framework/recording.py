@@ -1,0 +1,639 @@
+"""Recordings: one MCAP file per run, everything the run saw and did.
+
+Layout (format version :data:`FORMAT_VERSION`; see docs/RECORDINGS.md): the MCAP header
+profile is :data:`PROFILE`, a ``dough_recording`` metadata record carries the format
+version, and each topic of :class:`Topic` is one channel. Camera data uses Foxglove's
+protobuf schemas; the run's own data (config, target, records) is JSON. Message times
+are logical: nanoseconds of the actuator clock, never wall time, so the same config and
+seed give a byte-identical file.
+
+Each iteration is one MCAP chunk, written and flushed when the iteration ends, so a
+killed run leaves a file whose completed iterations read back (:func:`read_recording`
+warns and keeps them). A recording is data, never code: the reader only parses JSON and
+protobuf and never imports or executes anything named in the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import struct
+import warnings
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any, get_args
+
+import numpy as np
+from mcap.exceptions import EndOfFile, InvalidMagic, RecordLengthLimitExceeded
+from mcap.records import Channel, Footer, Header, Message, Metadata
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from dough_framework import foxglove_msgs as fx
+from dough_framework.errors import RecordingError
+from dough_framework.types import (
+    ActionKind,
+    Frame,
+    IterationRecord,
+    Metrics,
+    Observation,
+    Plan,
+    RollResult,
+    Stroke,
+    Target,
+)
+
+#: Version of the layout below; readers refuse files with a larger number.
+FORMAT_VERSION = 1
+#: MCAP header profile of every dough_framework recording.
+PROFILE = "dough_framework"
+#: Name of the MCAP metadata record holding ``format_version``.
+METADATA_NAME = "dough_recording"
+
+
+class Topic:
+    """The channels of a recording (topic names are part of the format)."""
+
+    RUN = "/dough/run"  # JSON: seed, resolved config, plugins (once, t = 0)
+    TARGET = "/dough/target"  # JSON: the target of the run (once)
+    FRAME = "/dough/frame"  # JSON: frame index, stamp, depth scale, extrinsic, tactile
+    COLOR = "/camera/color"  # foxglove.RawImage rgb8
+    DEPTH = "/camera/depth"  # foxglove.RawImage 16UC1
+    CALIBRATION = "/camera/calibration"  # foxglove.CameraCalibration
+    TF = "/tf"  # foxglove.FrameTransform: camera optical frame in the base frame
+    POINTS = "/camera/points"  # foxglove.PointCloud: a sensor's own cloud (camera frame)
+    OBSERVATION = "/dough/observation"  # JSON: fragments and outline of the dough
+    CLOUD = "/dough/cloud"  # foxglove.PointCloud: filtered dough cloud (base frame)
+    METRICS = "/dough/metrics"  # JSON: metrics of an iteration
+    PLAN = "/dough/plan"  # JSON: the iteration record (S, E, stroke, stop reason)
+    ROLL = "/dough/roll"  # JSON: what the actuator reported
+    END = "/dough/end"  # JSON: why the run ended (absent when it was killed)
+
+
+_PROTOBUF_TOPICS: dict[str, str] = {
+    Topic.COLOR: "foxglove.RawImage",
+    Topic.DEPTH: "foxglove.RawImage",
+    Topic.CALIBRATION: "foxglove.CameraCalibration",
+    Topic.TF: "foxglove.FrameTransform",
+    Topic.POINTS: "foxglove.PointCloud",
+    Topic.CLOUD: "foxglove.PointCloud",
+}
+_JSON_TOPICS: dict[str, str] = {
+    Topic.RUN: "dough.Run",
+    Topic.TARGET: "dough.Target",
+    Topic.FRAME: "dough.Frame",
+    Topic.OBSERVATION: "dough.Observation",
+    Topic.METRICS: "dough.Metrics",
+    Topic.PLAN: "dough.Plan",
+    Topic.ROLL: "dough.Roll",
+    Topic.END: "dough.End",
+}
+
+
+ACTION_KINDS: tuple[str, ...] = get_args(ActionKind)
+
+
+class RecordingWarning(UserWarning):
+    """A recording was read with losses (truncated file, missing frame)."""
+
+
+def to_ns(seconds: float) -> int:
+    """Logical time in integer nanoseconds (MCAP log time)."""
+    return max(0, round(seconds * 1e9))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple):
+        return list(value)
+    raise TypeError(f"{type(value).__name__} is not JSON data")
+
+
+def dumps(value: Any) -> bytes:
+    """Canonical JSON bytes (sorted keys, numpy values as plain numbers)."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_plain).encode()
+
+
+# ------------------------------------------------------------------ JSON <-> types
+def record_to_json(record: IterationRecord, frame_index: int | None) -> dict[str, Any]:
+    """The ``/dough/plan`` message of a record (metrics and roll travel separately)."""
+    plan = None
+    if record.plan is not None:
+        plan = {
+            "start": record.plan.start,
+            "end": record.plan.end,
+            "stroke": dataclasses.asdict(record.plan.stroke),
+        }
+    return {
+        "iteration": record.iteration,
+        "frame_index": frame_index,
+        "time_s": record.time_s,
+        "height_at_s": record.height_at_s,
+        "plan": plan,
+        "stop_reason": record.stop_reason,
+        "error": record.error,
+    }
+
+
+def _xyz(values: list[float]) -> tuple[float, float, float]:
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)
+
+
+def plan_from_json(data: dict[str, Any] | None) -> Plan | None:
+    """The Plan of a ``/dough/plan`` message's ``plan`` field."""
+    if data is None:
+        return None
+    s = data["stroke"]
+    if s["kind"] not in ACTION_KINDS:
+        raise ValueError(f"stroke kind {s['kind']!r} is not one of {', '.join(ACTION_KINDS)}")
+    stroke = Stroke(
+        kind=s["kind"],
+        start=_xyz(s["start"]),
+        end=_xyz(s["end"]),
+        yaw=float(s["yaw"]),
+        pin_along_motion=bool(s["pin_along_motion"]),
+    )
+    return Plan(start=_xyz(data["start"]), end=_xyz(data["end"]), stroke=stroke)
+
+
+def _none_or_float(value: Any) -> float | None:
+    return None if value is None else float(value)
+
+
+def target_to_json(target: Target) -> dict[str, Any]:
+    """The ``/dough/target`` message (the pixel mask is not stored: it is re-derived)."""
+    return {
+        "name": target.name,
+        "outline": target.outline,
+        "center": target.center,
+        "params": target.params,
+    }
+
+
+def target_from_json(data: dict[str, Any]) -> Target:
+    """The Target of a ``/dough/target`` message."""
+    return Target(
+        name=str(data["name"]),
+        outline=np.asarray(data["outline"], dtype=np.float64).reshape(-1, 2),
+        center=np.asarray(data["center"], dtype=np.float64),
+        params=dict(data["params"]),
+    )
+
+
+def plugin_list(pm: Any) -> list[dict[str, str]]:
+    """Name, kind, provider, distribution and version of every registered plugin."""
+    return [
+        {
+            "kind": e.kind,
+            "name": e.name,
+            "provider": e.provider,
+            "distribution": e.distribution,
+            "version": e.version,
+        }
+        for kind in sorted(pm.registries)
+        for e in pm.registries[kind].entries()
+    ]
+
+
+# ------------------------------------------------------------------ writer
+class RecordingWriter:
+    """Writes one recording; call :meth:`end_iteration` after each iteration and
+    :meth:`close` at the end (a file that is never closed still reads back).
+
+    ``fsync`` also forces each iteration to disk (survives power loss, not only a
+    killed process). ``compression`` is ``"zstd"``, ``"lz4"`` or ``"none"``.
+    """
+
+    def __init__(self, path: Path, compression: str = "zstd", fsync: bool = False) -> None:
+        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
+        kinds["none"] = CompressionType.NONE
+        if compression not in kinds:
+            raise RecordingError(f"compression {compression!r} unknown; use zstd, lz4 or none")
+        self.path = path
+        self._fsync = fsync
+        self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
+        self._mcap = Writer(
+            self._stream,
+            chunk_size=1 << 40,  # chunks end only at iteration boundaries
+            compression=kinds[compression],
+            enable_crcs=True,
+        )
+        self._mcap.start(profile=PROFILE, library=f"dough_framework recording v{FORMAT_VERSION}")
+        self._mcap.add_metadata(METADATA_NAME, {"format_version": str(FORMAT_VERSION)})
+        self._channels: dict[str, int] = {}
+        self._sequence: dict[str, int] = {}
+        schema_ids: dict[str, int] = {}
+        for name, cls in fx.SCHEMAS.items():
+            schema_ids[name] = self._mcap.register_schema(
+                name, "protobuf", fx.file_descriptor_set(cls)
+            )
+        for topic, name in _PROTOBUF_TOPICS.items():
+            self._channels[topic] = self._mcap.register_channel(topic, "protobuf", schema_ids[name])
+        for topic, name in _JSON_TOPICS.items():
+            schema = dumps({"title": name, "type": "object"})
+            sid = self._mcap.register_schema(name, "jsonschema", schema)
+            self._channels[topic] = self._mcap.register_channel(topic, "json", sid)
+        self._last_ns = 0
+        self.closed = False
+
+    def _write(self, topic: str, data: bytes, time_ns: int) -> None:
+        seq = self._sequence.get(topic, 0)
+        self._sequence[topic] = seq + 1
+        self._last_ns = max(self._last_ns, time_ns)
+        self._mcap.add_message(self._channels[topic], time_ns, data, time_ns, seq)
+
+    def write_json(self, topic: str, value: dict[str, Any], time_s: float) -> None:
+        """One JSON message on ``topic`` at logical time ``time_s``."""
+        self._write(topic, dumps(value), to_ns(time_s))
+
+    def write_run(self, seed: int, config: dict[str, Any], plugins: list[dict[str, str]]) -> None:
+        """The run header: seed, resolved config, plugins with versions."""
+        self.write_json(
+            Topic.RUN,
+            {"format_version": FORMAT_VERSION, "seed": seed, "config": config, "plugins": plugins},
+            0.0,
+        )
+
+    def write_target(self, target: Target, time_s: float) -> None:
+        self.write_json(Topic.TARGET, target_to_json(target), time_s)
+
+    def write_frame(self, frame: Frame, source: str = "") -> None:
+        """Every part of a frame: colour, depth, intrinsics, extrinsic, cloud, tactile."""
+        ns = to_ns(frame.stamp)
+        meta: dict[str, Any] = {
+            "index": frame.index,
+            "stamp": frame.stamp,
+            "depth": frame.depth is not None,
+            "points": frame.points_camera is not None,
+            "intrinsics": frame.intrinsics is not None,
+            "depth_scale": None if frame.intrinsics is None else frame.intrinsics.depth_scale,
+            "camera_to_base": frame.camera_to_base,
+            "tactile_n": frame.tactile_n,
+            "source": source,
+        }
+        self.write_json(Topic.FRAME, meta, frame.stamp)
+        self._write(Topic.COLOR, fx.color_message(frame.color, ns).SerializeToString(), ns)
+        if frame.depth is not None:
+            self._write(Topic.DEPTH, fx.depth_message(frame.depth, ns).SerializeToString(), ns)
+        if frame.intrinsics is not None:
+            msg = fx.calibration_message(frame.intrinsics, ns)
+            self._write(Topic.CALIBRATION, msg.SerializeToString(), ns)
+        if frame.camera_to_base is not None:
+            msg_tf = fx.transform_message(frame.camera_to_base, ns)
+            self._write(Topic.TF, msg_tf.SerializeToString(), ns)
+        if frame.points_camera is not None:
+            cloud = fx.cloud_message(frame.points_camera, ns, fx.CAMERA_FRAME, np.float64)
+            self._write(Topic.POINTS, cloud.SerializeToString(), ns)
+
+    def write_observation(self, obs: Observation) -> None:
+        """What perception saw: fragments and outline (JSON), the filtered cloud."""
+        ns = to_ns(obs.stamp)
+        self.write_json(
+            Topic.OBSERVATION,
+            {
+                "frame_index": obs.frame_index,
+                "n_fragments": obs.n_fragments,
+                "fragment_areas_m2": obs.fragment_areas_m2,
+                "outline": obs.outline,
+            },
+            obs.stamp,
+        )
+        cloud = fx.cloud_message(obs.cloud, ns, fx.BASE_FRAME, np.float32)
+        self._write(Topic.CLOUD, cloud.SerializeToString(), ns)
+
+    def write_record(self, record: IterationRecord, frame_index: int | None) -> None:
+        """An iteration's metrics and plan (``/dough/metrics``, ``/dough/plan``)."""
+        if record.metrics is not None:
+            metrics = {"iteration": record.iteration, "time_s": record.time_s}
+            metrics.update(dataclasses.asdict(record.metrics))
+            self.write_json(Topic.METRICS, metrics, record.time_s)
+        self.write_json(Topic.PLAN, record_to_json(record, frame_index), record.time_s)
+
+    def write_roll(self, record: IterationRecord, result: RollResult) -> None:
+        """The actuator's report on the iteration's stroke, at the time it ended."""
+        self.write_json(
+            Topic.ROLL,
+            {"iteration": record.iteration, "result": dataclasses.asdict(result)},
+            record.time_s + result.duration_s,
+        )
+
+    def end_iteration(self) -> None:
+        """Close the iteration's chunk and push it to the file."""
+        self._mcap.flush()
+        if self._fsync:
+            os.fsync(self._stream.fileno())
+
+    def close(self, stop_reason: str, iterations: int) -> None:
+        """Write the end message and the MCAP summary; the file is complete."""
+        if self.closed:
+            return
+        end = {"stop_reason": stop_reason, "iterations": iterations}
+        self._write(Topic.END, dumps(end), self._last_ns)
+        self._mcap.finish()
+        self._stream.close()
+        self.closed = True
+
+
+# ------------------------------------------------------------------ reader
+@dataclass
+class RecordedObservation:
+    """What perception saw in one recorded frame."""
+
+    frame_index: int
+    n_fragments: int
+    fragment_areas_m2: list[float]
+    outline: np.ndarray
+    cloud: np.ndarray | None = None
+
+
+@dataclass
+class Recording:
+    """The content of one recording file.
+
+    ``frames`` holds every complete frame in order; ``records`` the iteration records
+    (metrics, plan and roll joined); ``frame_of[i]`` the index of the frame iteration
+    ``i`` was computed from. ``complete`` is False when the run never closed the file
+    (killed) or the file was cut; ``warnings`` lists what was lost.
+    """
+
+    path: Path
+    format_version: int
+    seed: int
+    config: dict[str, Any]
+    plugins: list[dict[str, str]]
+    target: Target | None = None
+    frames: list[Frame] = field(default_factory=list)
+    sources: dict[int, str] = field(default_factory=dict)
+    records: list[IterationRecord] = field(default_factory=list)
+    frame_of: dict[int, int] = field(default_factory=dict)
+    observations: dict[int, RecordedObservation] = field(default_factory=dict)
+    stop_reason: str | None = None
+    complete: bool = False
+    warnings: list[str] = field(default_factory=list)
+
+    def frame(self, index: int) -> Frame | None:
+        """The recorded frame with ``index`` (None when it is missing)."""
+        return next((f for f in self.frames if f.index == index), None)
+
+
+@dataclass
+class _Parts:
+    """Messages of one recording before they are joined."""
+
+    frame_meta: dict[int, dict[str, Any]] = field(default_factory=dict)
+    frame_msgs: dict[int, dict[str, Any]] = field(default_factory=dict)  # index -> topic -> msg
+    plans: list[dict[str, Any]] = field(default_factory=list)
+    metrics: dict[int, dict[str, Any]] = field(default_factory=dict)
+    rolls: dict[int, dict[str, Any]] = field(default_factory=dict)
+    observations: dict[int, dict[str, Any]] = field(default_factory=dict)
+    clouds: dict[int, Any] = field(default_factory=dict)
+    last_frame: int | None = None  # camera messages belong to the frame message before them
+    last_observation: int | None = None
+    run: dict[str, Any] | None = None
+    target: dict[str, Any] | None = None
+    end: dict[str, Any] | None = None
+
+
+def _messages(path: Path, issues: list[str]) -> Iterator[Any]:
+    """The header, channels and messages of ``path`` in file order; a cut file ends the
+    iteration after its last complete chunk with a note in ``issues``."""
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 (closed below)
+    except OSError as exc:
+        raise RecordingError(f"{path}: cannot open recording: {exc.strerror}") from None
+    with stream:
+        size = os.fstat(stream.fileno()).st_size
+        reader = StreamReader(stream, validate_crcs=True, record_size_limit=size)
+        records = reader.records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except InvalidMagic:
+                raise RecordingError(
+                    f"{path}: not an MCAP file (bad magic bytes); give a .mcap recording"
+                ) from None
+            except (EndOfFile, struct.error, RecordLengthLimitExceeded):
+                # a record running past the end of the file: the writer was stopped
+                if stream.tell() <= 8:
+                    raise RecordingError(f"{path}: empty or not an MCAP file") from None
+                issues.append(
+                    f"file is truncated after byte {stream.tell()} (the run did not finish); "
+                    "every complete iteration before it is kept"
+                )
+                return
+            except Exception as exc:  # anything the MCAP parser raises on bad bytes
+                raise RecordingError(
+                    f"{path}: corrupt recording near byte {stream.tell()}: "
+                    f"{type(exc).__name__}: {exc}"
+                ) from None
+            yield record
+
+
+def read_recording(path: str | Path) -> Recording:
+    """Read a recording (complete or cut) into a :class:`Recording`.
+
+    Raises :class:`RecordingError` naming the file for anything that is not a readable
+    dough_framework recording of a supported version; warns (RecordingWarning) for a
+    cut file or a missing frame and keeps everything that is complete.
+    """
+    path = Path(path)
+    issues: list[str] = []
+    channels: dict[int, Channel] = {}
+    parts = _Parts()
+    version: int | None = None
+    saw_footer = False
+    for record in _messages(path, issues):
+        if isinstance(record, Header):
+            if record.profile != PROFILE:
+                raise RecordingError(
+                    f"{path}: MCAP file of profile {record.profile!r}, not a dough_framework "
+                    "recording"
+                )
+        elif isinstance(record, Metadata) and record.name == METADATA_NAME:
+            version = _version(path, record.metadata.get("format_version", ""))
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Footer):
+            saw_footer = True
+        elif isinstance(record, Message):
+            channel = channels.get(record.channel_id)
+            if channel is None:
+                raise RecordingError(f"{path}: message on undeclared channel {record.channel_id}")
+            try:
+                _collect(parts, channel.topic, record.data)
+            except (ValueError, KeyError, TypeError) as exc:
+                raise RecordingError(
+                    f"{path}: bad {channel.topic} message at t={record.log_time} ns: {exc}"
+                ) from None
+    if version is None or parts.run is None:
+        raise RecordingError(
+            f"{path}: no dough_framework run header (format version and {Topic.RUN}); "
+            "the file is foreign or was cut before its first iteration"
+        )
+    rec = Recording(
+        path=path,
+        format_version=version,
+        seed=int(parts.run["seed"]),
+        config=dict(parts.run["config"]),
+        plugins=list(parts.run["plugins"]),
+        target=None if parts.target is None else target_from_json(parts.target),
+        stop_reason=None if parts.end is None else str(parts.end["stop_reason"]),
+        complete=saw_footer and parts.end is not None,
+    )
+    _join(rec, parts, issues)
+    rec.warnings = issues
+    for issue in issues:
+        warnings.warn(RecordingWarning(f"{path}: {issue}"), stacklevel=2)
+    return rec
+
+
+def _version(path: Path, text: str) -> int:
+    try:
+        version = int(text)
+    except ValueError:
+        raise RecordingError(f"{path}: format version {text!r} is not a number") from None
+    if version > FORMAT_VERSION:
+        raise RecordingError(
+            f"{path}: recording format version {version} is newer than this dough_framework "
+            f"reads ({FORMAT_VERSION}); upgrade dough_framework"
+        )
+    if version < 1:
+        raise RecordingError(f"{path}: recording format version {version} is invalid")
+    return version
+
+
+def _collect(parts: _Parts, topic: str, data: bytes) -> None:
+    if topic in _JSON_TOPICS:
+        value = json.loads(data)
+        if not isinstance(value, dict):
+            raise ValueError("JSON message is not an object")
+        if topic == Topic.RUN:
+            parts.run = value
+        elif topic == Topic.TARGET:
+            parts.target = value
+        elif topic == Topic.FRAME:
+            parts.last_frame = int(value["index"])
+            parts.frame_meta[parts.last_frame] = value
+            parts.frame_msgs[parts.last_frame] = {}
+        elif topic == Topic.OBSERVATION:
+            parts.last_observation = int(value["frame_index"])
+            parts.observations[parts.last_observation] = value
+        elif topic == Topic.METRICS:
+            parts.metrics[int(value["iteration"])] = value
+        elif topic == Topic.PLAN:
+            parts.plans.append(value)
+        elif topic == Topic.ROLL:
+            parts.rolls[int(value["iteration"])] = value
+        elif topic == Topic.END:
+            parts.end = value
+        return
+    name = _PROTOBUF_TOPICS.get(topic)
+    if name is None:
+        return  # a topic this version does not know: ignored
+    msg = fx.SCHEMAS[name]()
+    msg.ParseFromString(data)
+    if topic == Topic.CLOUD:
+        if parts.last_observation is None:
+            raise ValueError("dough cloud before any observation")
+        parts.clouds[parts.last_observation] = fx.points_from_message(msg)
+    else:
+        if parts.last_frame is None:
+            raise ValueError("camera message before any frame message")
+        parts.frame_msgs[parts.last_frame][topic] = msg
+
+
+def _frame(meta: dict[str, Any], msgs: dict[str, Any]) -> tuple[Frame | None, str]:
+    """The frame described by ``meta`` from its messages, or None and what is missing."""
+    color = msgs.get(Topic.COLOR)
+    if color is None:
+        return None, "no colour image"
+    depth = msgs.get(Topic.DEPTH)
+    if meta["depth"] and depth is None:
+        return None, "no depth image"
+    calib = msgs.get(Topic.CALIBRATION)
+    if meta["intrinsics"] and calib is None:
+        return None, "no camera calibration"
+    points = msgs.get(Topic.POINTS)
+    if meta["points"] and points is None:
+        return None, "no point cloud"
+    c2b = meta["camera_to_base"]
+    frame = Frame(
+        index=int(meta["index"]),
+        stamp=float(meta["stamp"]),
+        color=fx.image_from_message(color),  # type: ignore[arg-type]
+        depth=None if depth is None else fx.image_from_message(depth),  # type: ignore[arg-type]
+        intrinsics=None
+        if calib is None
+        else fx.intrinsics_from_message(calib, float(meta["depth_scale"])),
+        camera_to_base=None if c2b is None else np.asarray(c2b, dtype=np.float64).reshape(4, 4),
+        points_camera=None if points is None else fx.points_from_message(points),
+        tactile_n=_none_or_float(meta["tactile_n"]),
+    )
+    if frame.color.ndim != 3:
+        return None, "colour image is not 3-channel"
+    return frame, ""
+
+
+def _join(rec: Recording, parts: _Parts, issues: list[str]) -> None:
+    for index in sorted(parts.frame_meta):
+        meta = parts.frame_meta[index]
+        try:
+            frame, missing = _frame(meta, parts.frame_msgs[index])
+        except (ValueError, KeyError, TypeError) as exc:
+            raise RecordingError(f"{rec.path}: frame {index} is corrupt: {exc}") from None
+        if frame is None:
+            issues.append(f"frame {index} is missing ({missing}); skipped")
+            continue
+        rec.frames.append(frame)
+        if meta.get("source"):
+            rec.sources[index] = str(meta["source"])
+    for fi, obs in parts.observations.items():
+        cloud = parts.clouds.get(fi)
+        rec.observations[fi] = RecordedObservation(
+            frame_index=fi,
+            n_fragments=int(obs["n_fragments"]),
+            fragment_areas_m2=[float(a) for a in obs["fragment_areas_m2"]],
+            outline=np.asarray(obs["outline"], dtype=np.float64).reshape(-1, 2),
+            cloud=cloud,
+        )
+    for p in parts.plans:
+        it = int(p["iteration"])
+        m = parts.metrics.get(it)
+        roll = parts.rolls.get(it)
+        try:
+            record = IterationRecord(
+                iteration=it,
+                time_s=float(p["time_s"]),
+                metrics=None if m is None else _metrics(m),
+                height_at_s=_none_or_float(p["height_at_s"]),
+                plan=plan_from_json(p["plan"]),
+                roll=None if roll is None else RollResult(**roll["result"]),
+                stop_reason=p["stop_reason"],
+                error=p["error"],
+            )
+        except (ValueError, KeyError, TypeError) as exc:
+            raise RecordingError(
+                f"{rec.path}: record of iteration {it} is corrupt: {exc}"
+            ) from None
+        rec.records.append(record)
+        if p["frame_index"] is not None:
+            rec.frame_of[it] = int(p["frame_index"])
+
+
+def _metrics(m: dict[str, Any]) -> Metrics:
+    names = [f.name for f in dataclasses.fields(Metrics)]
+    values = {n: m[n] for n in names}
+    values["n_fragments"] = int(values["n_fragments"])
+    for n in names:
+        if n != "n_fragments":
+            values[n] = math.nan if values[n] is None else float(values[n])
+    return Metrics(**values)

@@ -1,0 +1,102 @@
+"""Observer ``recorder``: the run's MCAP recording and its CSV log (on by default).
+
+Everything the run saw and did goes to ``<output_dir>/<file>`` (see
+dough_framework/recording.py); each iteration is flushed when it ends, so a killed run
+leaves every completed iteration readable. Alongside, ``<output_dir>/<csv>`` is the
+original rig's per-run log (dough_framework/logs.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from dough_framework import hookimpl
+from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError
+from dough_framework.logs import LogWriter, log_params
+from dough_framework.recording import RecordingWriter, plugin_list
+from dough_framework.registry import Params, Register
+from dough_framework.types import Frame, IterationRecord, Metrics, Observation, RollResult, Target
+
+
+@dataclass
+class RecorderParams(Params):
+    """``file``: recording name in the run folder; ``csv``: log name ("" for none);
+    ``compression``: zstd, lz4 or none; ``fsync``: force each iteration to disk."""
+
+    file: str = "recording.mcap"
+    csv: str = "log.csv"
+    compression: str = "zstd"
+    fsync: bool = False
+
+
+class Recorder:
+    """Writes the recording and the log of one run."""
+
+    def __init__(self, params: RecorderParams, ctx: RunContext) -> None:
+        if not params.file or "/" in params.file:
+            raise ConfigError(f"recorder file {params.file!r} must be a plain file name")
+        self.writer = RecordingWriter(
+            ctx.output_dir / params.file, compression=params.compression, fsync=params.fsync
+        )
+        self.writer.write_run(ctx.seed, ctx.config, plugin_list(ctx.plugins))
+        self._csv_path = ctx.output_dir / params.csv if params.csv else None
+        self._log: LogWriter | None = None
+        self._config = ctx.config
+        self._frame_index: int | None = None
+        self._stamp = 0.0
+
+    def _open_log(self, target: Target | None) -> None:
+        if self._csv_path is not None and self._log is None:
+            self._log = LogWriter(self._csv_path, log_params(self._config, target))
+
+    @hookimpl
+    def dough_after_capture(self, frame: Frame, ctx: RunContext) -> None:
+        self.writer.write_frame(frame)
+        self._frame_index = frame.index
+        self._stamp = frame.stamp
+
+    @hookimpl
+    def dough_run_start(self, ctx: RunContext, target: Target) -> None:
+        self.writer.write_target(target, self._stamp)
+        self._open_log(target)
+
+    @hookimpl
+    def dough_after_evaluate(
+        self, observation: Observation, metrics: Metrics, target: Target, ctx: RunContext
+    ) -> None:
+        self.writer.write_observation(observation)
+
+    @hookimpl
+    def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
+        self.writer.write_record(record, self._frame_index)
+        self._open_log(None)
+        if self._log is not None:
+            self._log.write(record)
+        if record.stop_reason is not None:
+            self.writer.end_iteration()
+
+    @hookimpl
+    def dough_after_roll(
+        self, record: IterationRecord, result: RollResult, ctx: RunContext
+    ) -> None:
+        self.writer.write_roll(record, result)
+        self.writer.end_iteration()
+
+    @hookimpl
+    def dough_run_end(
+        self, ctx: RunContext, records: list[IterationRecord], stop_reason: str
+    ) -> None:
+        self.writer.close(stop_reason, len(records))
+        if self._log is not None:
+            self._log.close()
+
+
+def make_recorder(params: RecorderParams, ctx: RunContext) -> Recorder:
+    """Record the run (MCAP) and its log (CSV, the original rig's format)."""
+    return Recorder(params, ctx)
+
+
+@hookimpl
+def dough_register_observers(register: Register) -> None:
+    register("recorder", make_recorder, config=RecorderParams)

@@ -1,0 +1,165 @@
+"""Hand-made frames and records for the recording tests, and a file rewriter that
+makes bad recordings (dropped messages, other metadata) with the mcap library."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from mcap.records import Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import Writer
+
+from dough_framework.context import RunContext
+from dough_framework.plugin_manager import DoughPluginManager
+from dough_framework.types import (
+    CameraIntrinsics,
+    Frame,
+    IterationRecord,
+    Metrics,
+    Observation,
+    Plan,
+    RollResult,
+    Stroke,
+    Target,
+)
+
+W, H = 64, 48
+INTRINSICS = CameraIntrinsics(W, H, 61.0, 61.0, 31.5, 23.5)
+CONFIG = {
+    "seed": 7,
+    "t_max": 300.0,
+    "material": {"name": "play_doh"},
+    "start_point": {"name": "highest_point"},
+    "end_point": {"name": "target"},
+    "shrink": {"name": "side"},
+}
+
+
+def frame(i: int, rng: np.random.Generator, with_points: bool = False) -> Frame:
+    """A noisy frame with every optional part filled."""
+    c2b = np.array([[0.0, -1, 0, 0.2], [-1, 0, 0, 0.0], [0, 0, -1, 0.6], [0, 0, 0, 1]])
+    return Frame(
+        index=i,
+        stamp=0.25 + 6.9 * i,
+        color=rng.integers(0, 256, (H, W, 3), dtype=np.uint8),
+        depth=rng.integers(0, 1000, (H, W)).astype(np.uint16),
+        intrinsics=INTRINSICS,
+        camera_to_base=c2b,
+        points_camera=rng.random((50, 3)) if with_points else None,
+        tactile_n=float(i) * 0.5,
+    )
+
+
+def observation(f: Frame, rng: np.random.Generator) -> Observation:
+    mask = np.zeros((H, W), bool)
+    return Observation(
+        frame_index=f.index,
+        stamp=f.stamp,
+        mask=mask,
+        labels=mask.astype(np.int32),
+        n_fragments=1,
+        outline=rng.random((12, 2)) * 0.05,
+        cloud=rng.random((80, 3)) * 0.05,
+        fragment_areas_m2=[0.0025],
+    )
+
+
+def record(i: int, f: Frame, rng: np.random.Generator) -> IterationRecord:
+    s = (0.17 + rng.random() * 0.01, rng.random() * 0.01, 0.015)
+    e = (0.20, 0.01, 0.015)
+    stroke = Stroke("roll", (s[0], s[1], 0.054), (e[0], e[1], 0.054), float(rng.random()))
+    metrics = Metrics(
+        iou=0.3 + 0.01 * i,
+        iou_px=0.31 + 0.01 * i,
+        max_height=0.019 - 0.0002 * i,
+        chamfer=0.004,
+        dough_area_m2=0.0025,
+        n_fragments=1,
+    )
+    return IterationRecord(i, f.stamp, metrics, s[2], Plan(s, e, stroke))
+
+
+def target() -> Target:
+    t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    outline = np.c_[0.172 + 0.05 * np.cos(t), 0.006 + 0.05 * np.sin(t)]
+    return Target(
+        "circle", outline, np.array([0.172, 0.006]), None, {"center": [31, 23], "radius": 5}
+    )
+
+
+def context(output_dir: Path, config: dict | None = None) -> RunContext:
+    cfg = dict(CONFIG if config is None else config)
+    return RunContext(
+        config=cfg, seed=int(cfg["seed"]), output_dir=output_dir, plugins=DoughPluginManager()
+    )
+
+
+def drive(
+    observer: object,
+    ctx: RunContext,
+    n: int,
+    seed: int = 0,
+    after: Callable[[int], None] | None = None,
+) -> list[IterationRecord]:
+    """Call ``observer``'s hooks as the kernel would for ``n`` iterations (the last one
+    stops) and return the records; ``after(i)`` runs after each completed iteration."""
+    rng = np.random.default_rng(seed)
+    records = []
+    for i in range(n):
+        f = frame(i, rng)
+        observer.dough_after_capture(frame=f, ctx=ctx)  # type: ignore[attr-defined]
+        if i == 0:
+            observer.dough_run_start(ctx=ctx, target=target())  # type: ignore[attr-defined]
+        obs = observation(f, rng)
+        rec = record(i, f, rng)
+        observer.dough_after_evaluate(
+            observation=obs, metrics=rec.metrics, target=target(), ctx=ctx
+        )  # type: ignore[attr-defined]
+        if i == n - 1:
+            rec.stop_reason = "max rolls"
+        records.append(rec)
+        observer.dough_after_plan(record=rec, ctx=ctx)  # type: ignore[attr-defined]
+        if rec.stop_reason is None:
+            rec.roll = RollResult(True, 6.9, press_force_n=4.0 + i, pin_bottom_z=0.01)
+            observer.dough_after_roll(record=rec, result=rec.roll, ctx=ctx)  # type: ignore[attr-defined]
+        if after is not None:
+            after(i)
+    observer.dough_run_end(ctx=ctx, records=records, stop_reason="max rolls")  # type: ignore[attr-defined]
+    return records
+
+
+def rewrite(
+    src: Path,
+    dst: Path,
+    keep: Callable[[str, int], bool] = lambda topic, n: True,
+    metadata: dict[str, str] | None = None,
+    profile: str | None = None,
+) -> None:
+    """Copy a recording message by message; drop the ``n``-th message of a topic where
+    ``keep(topic, n)`` is False, replace the metadata and the header profile if given."""
+    with open(src, "rb") as f:
+        records = list(StreamReader(f).records)
+    header = next(r for r in records if type(r).__name__ == "Header")
+    with open(dst, "wb") as out:
+        w = Writer(out)
+        w.start(profile=header.profile if profile is None else profile, library=header.library)
+        schemas: dict[int, int] = {}
+        channels: dict[int, tuple[int, str]] = {}
+        counts: dict[str, int] = {}
+        for r in records:
+            if isinstance(r, Metadata):
+                w.add_metadata(r.name, metadata if metadata is not None else r.metadata)
+            elif isinstance(r, Schema) and r.id not in schemas:
+                schemas[r.id] = w.register_schema(r.name, r.encoding, r.data)
+            elif isinstance(r, Channel) and r.id not in channels:
+                cid = w.register_channel(r.topic, r.message_encoding, schemas[r.schema_id])
+                channels[r.id] = (cid, r.topic)
+            elif isinstance(r, Message):
+                cid, topic = channels[r.channel_id]
+                n = counts.get(topic, 0)
+                counts[topic] = n + 1
+                if keep(topic, n):
+                    w.add_message(cid, r.log_time, r.data, r.publish_time, r.sequence)
+        w.finish()

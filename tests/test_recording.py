@@ -1,0 +1,191 @@
+"""Recordings: round trip, determinism, crash tolerance, bad input."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+from dough_framework.plugins.observers.recorder import Recorder, RecorderParams
+from record_samples import CONFIG, context, drive, rewrite
+
+from dough_framework.errors import RecordingError
+from dough_framework.logs import read_log
+from dough_framework.recording import (
+    FORMAT_VERSION,
+    METADATA_NAME,
+    RecordingWarning,
+    Topic,
+    read_recording,
+)
+
+N = 5
+
+
+def record_run(folder: Path, n: int = N, seed: int = 0) -> tuple[Path, list]:
+    folder.mkdir(parents=True, exist_ok=True)
+    ctx = context(folder)
+    records = drive(Recorder(RecorderParams(name="recorder"), ctx), ctx, n, seed)
+    return folder / "recording.mcap", records
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list]:
+    return record_run(tmp_path_factory.mktemp("rec"))
+
+
+def test_round_trip_keeps_everything(recorded: tuple[Path, list]) -> None:
+    path, records = recorded
+    rec = read_recording(path)
+    assert rec.complete and rec.stop_reason == "max rolls" and not rec.warnings
+    assert rec.format_version == FORMAT_VERSION and rec.seed == 7 and rec.config == CONFIG
+    assert [asdict(r) for r in rec.records] == [asdict(r) for r in records]
+    assert rec.frame_of == {i: i for i in range(N)}
+    rng = np.random.default_rng(0)
+    from record_samples import frame, observation, record
+
+    for i, got in enumerate(rec.frames):
+        want = frame(i, rng)
+        obs = observation(want, rng)
+        record(i, want, rng)
+        assert got.index == i and got.stamp == want.stamp and got.tactile_n == want.tactile_n
+        assert np.array_equal(got.color, want.color)  # BGR order survives rgb8
+        assert got.depth is not None and np.array_equal(got.depth, want.depth)
+        assert got.intrinsics == want.intrinsics
+        assert np.array_equal(got.camera_to_base, want.camera_to_base)
+        seen = rec.observations[i]
+        assert np.array_equal(seen.outline, obs.outline) and seen.n_fragments == 1
+        assert seen.cloud is not None and np.allclose(seen.cloud, obs.cloud, atol=1e-7)
+    assert rec.target is not None and rec.target.params == {"center": [31, 23], "radius": 5}
+
+
+def test_same_content_gives_identical_bytes(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    again, _ = record_run(tmp_path / "again")
+    assert again.read_bytes() == recorded[0].read_bytes()
+    other, _ = record_run(tmp_path / "other", seed=1)
+    assert other.read_bytes() != recorded[0].read_bytes()
+
+
+def test_csv_log_reads_back_in_the_original_format(recorded: tuple[Path, list]) -> None:
+    path, records = recorded
+    log = read_log(path.parent / "log.csv")
+    assert log.material == "play_doh" and log.start_method == "highest_point"
+    assert log.shrink == "side" and log.params["side_shrink"] is True
+    assert log.target_center_px == (31.0, 23.0) and log.target_radius_px == 5.0
+    assert list(log.iteration) == list(range(N))
+    assert np.array_equal(log.iou, [r.metrics.iou_px for r in records])
+    assert np.array_equal(log.height_at_s_m, [r.height_at_s for r in records])
+
+
+def test_every_cut_keeps_the_complete_iterations(recorded: tuple[Path, list]) -> None:
+    path, records = recorded
+    data = path.read_bytes()
+    cut = path.parent / "cut.mcap"
+    kept = []
+    for n in np.linspace(100, len(data) - 1, 29).astype(int):
+        cut.write_bytes(data[:n])
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                rec = read_recording(cut)
+            except RecordingError as exc:  # cut inside the first iteration
+                assert "cut before its first iteration" in str(exc)
+                kept.append(0)
+                continue
+        assert any("truncated" in str(w.message) for w in caught)
+        assert not rec.complete or len(rec.records) == N  # only the end magic was cut
+        assert [asdict(r) for r in rec.records] == [asdict(r) for r in records[: len(rec.records)]]
+        assert len(rec.frames) == len(rec.records)
+        kept.append(len(rec.records))
+    assert kept == sorted(kept) and kept[0] == 0 and kept[-1] == N and len(set(kept)) == N + 1
+
+
+def test_sigkill_mid_run_leaves_completed_iterations(tmp_path: Path) -> None:
+    script = textwrap.dedent(
+        f"""
+        import sys, time
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from pathlib import Path
+        from record_samples import context, drive
+        from dough_framework.plugins.observers.recorder import Recorder, RecorderParams
+        ctx = context(Path({str(tmp_path)!r}))
+        def after(i):
+            print(i, flush=True)
+            if i == 2:
+                time.sleep(60)
+        drive(Recorder(RecorderParams(name="recorder"), ctx), ctx, 6, after=after)
+        """
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    lines = [proc.stdout.readline().strip() for _ in range(3)]
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert lines == ["0", "1", "2"]
+    with pytest.warns(RecordingWarning, match="truncated"):
+        rec = read_recording(tmp_path / "recording.mcap")
+    assert [r.iteration for r in rec.records] == [0, 1, 2] and len(rec.frames) == 3
+    assert all(r.roll is not None and r.roll.ok for r in rec.records)
+    assert not rec.complete and rec.stop_reason is None
+    assert list(read_log(tmp_path / "log.csv").iteration) == [0, 1, 2]
+
+
+# ---------------------------------------------------------------- bad input
+def test_missing_file_and_empty_file(tmp_path: Path) -> None:
+    with pytest.raises(RecordingError, match="cannot open"):
+        read_recording(tmp_path / "nope.mcap")
+    (tmp_path / "empty.mcap").write_bytes(b"")
+    with pytest.raises(RecordingError, match="empty.mcap.*empty or not an MCAP"):
+        read_recording(tmp_path / "empty.mcap")
+
+
+def test_foreign_files_are_refused(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    png = tmp_path / "image.mcap"
+    png.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(200))
+    with pytest.raises(RecordingError, match="image.mcap: not an MCAP file"):
+        read_recording(png)
+    other = tmp_path / "ros.mcap"
+    rewrite(recorded[0], other, profile="ros2")
+    with pytest.raises(RecordingError, match="profile 'ros2'"):
+        read_recording(other)
+    headless = tmp_path / "headless.mcap"
+    rewrite(recorded[0], headless, keep=lambda topic, n: topic != Topic.RUN)
+    with pytest.raises(RecordingError, match="no dough_framework run header"):
+        read_recording(headless)
+
+
+def test_newer_format_version_is_refused(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    newer = tmp_path / "newer.mcap"
+    rewrite(recorded[0], newer, metadata={"format_version": str(FORMAT_VERSION + 1)})
+    with pytest.raises(
+        RecordingError, match=f"newer.mcap: .*version {FORMAT_VERSION + 1} is newer"
+    ):
+        read_recording(newer)
+    assert METADATA_NAME == "dough_recording"
+
+
+def test_corrupt_bytes_are_reported(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    data = bytearray(recorded[0].read_bytes())
+    bad = tmp_path / "bad.mcap"
+    for offset in (len(data) // 3, len(data) // 2, 2 * len(data) // 3):
+        flipped = bytearray(data)
+        flipped[offset : offset + 16] = bytes(b ^ 0x5A for b in flipped[offset : offset + 16])
+        bad.write_bytes(bytes(flipped))
+        with pytest.raises(RecordingError, match="bad.mcap: "):
+            read_recording(bad)
+
+
+def test_missing_frame_warns_and_is_skipped(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    holed = tmp_path / "holed.mcap"
+    rewrite(recorded[0], holed, keep=lambda topic, n: not (topic == Topic.COLOR and n == 2))
+    with pytest.warns(RecordingWarning, match="frame 2 is missing \\(no colour image\\)"):
+        rec = read_recording(holed)
+    assert [f.index for f in rec.frames] == [0, 1, 3, 4]
+    assert len(rec.records) == N and rec.complete
