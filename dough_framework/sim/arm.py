@@ -1,0 +1,449 @@
+"""The simulated WidowX-250s 6-DoF arm: kinematics, reachability and the roll motion.
+
+The product-of-exponentials model of the Interbotix description (space-frame screw
+axes, home pose of ``ee_gripper`` in ``base_link``) drives :mod:`modern_robotics`.
+Inverse kinematics starts ``mr.IKinSpace`` from the closed-form solutions of this
+geometry (waist, a two-link shoulder/elbow, a spherical wrist), so it is
+deterministic and never depends on a lucky seed; every answer is checked by forward
+kinematics and against the joint limits.
+
+The pin convention of the original rig: the end effector points down (pitch pi/2),
+its x axis along -z of the base, its z axis along the yaw heading, and the pin axis
+along its y axis. End-effector z = 0.06 m puts the pin (radius 17 mm) on the plate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import modern_robotics as mr
+import numpy as np
+
+from dough_framework.errors import DoughError
+from dough_framework.types import FloatArray, Stroke
+
+JOINT_NAMES: tuple[str, ...] = (
+    "waist",
+    "shoulder",
+    "elbow",
+    "forearm_roll",
+    "wrist_angle",
+    "wrist_rotate",
+)
+
+#: Space-frame screw axes, one column per joint: (w_x, w_y, w_z, v_x, v_y, v_z).
+SLIST: FloatArray = np.array(
+    [
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, -0.11065, 0.0, 0.0],
+        [0.0, 1.0, 0.0, -0.36065, 0.0, 0.04975],
+        [1.0, 0.0, 0.0, 0.0, 0.36065, 0.0],
+        [0.0, 1.0, 0.0, -0.36065, 0.0, 0.29975],
+        [1.0, 0.0, 0.0, 0.0, 0.36065, 0.0],
+    ]
+).T
+
+#: Home pose of ``ee_gripper`` in ``base_link``.
+M_HOME: FloatArray = np.array(
+    [
+        [1.0, 0.0, 0.0, 0.458325],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.36065],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
+
+#: Joint limits in degrees (lower, upper), in JOINT_NAMES order.
+JOINT_LIMITS_DEG: tuple[tuple[float, float], ...] = (
+    (-180.0, 180.0),
+    (-108.0, 114.0),
+    (-123.0, 92.0),
+    (-180.0, 180.0),
+    (-100.0, 123.0),
+    (-180.0, 180.0),
+)
+
+VELOCITY_LIMIT = math.pi  # rad/s, every joint
+
+# Geometry of the chain at home, read off the screw axes (metres, arm plane x-z).
+_SHOULDER_Z = 0.11065
+_UPPER_ARM = (0.04975, 0.36065 - 0.11065)  # shoulder -> elbow
+_FOREARM = 0.29975 - 0.04975  # elbow -> wrist centre (horizontal at home)
+_WRIST_TO_EE = 0.458325 - 0.29975  # wrist centre -> ee_gripper along the ee x axis
+_L1 = math.hypot(*_UPPER_ARM)
+_PHI_UPPER = math.atan2(_UPPER_ARM[1], _UPPER_ARM[0])
+
+_TOL_ORIENTATION = 1e-6  # rad
+_TOL_POSITION = 1e-6  # m
+_TOL_LIMIT = 1e-9  # rad
+
+
+class Unreachable(DoughError):
+    """A pose or a stroke the arm cannot execute (out of reach, joint or speed limit)."""
+
+
+def _rot(axis: int, angle: float) -> FloatArray:
+    c, s = math.cos(angle), math.sin(angle)
+    if axis == 0:
+        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    if axis == 1:
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _wrap(angle: float) -> float:
+    """Angle in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def pose_for(x: float, y: float, z_ee: float, yaw: float) -> FloatArray:
+    """The 4x4 ``ee_gripper`` pose pointing down (pitch pi/2) with heading ``yaw``."""
+    pose = np.eye(4)
+    pose[:3, :3] = _rot(2, yaw) @ _rot(1, math.pi / 2.0)
+    pose[:3, 3] = (x, y, z_ee)
+    return pose
+
+
+@dataclass(frozen=True)
+class PinPose:
+    """The rolling pin in the base frame: a cylinder (centre, unit axis, size in m)."""
+
+    centre: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    radius: float = 0.017
+    length: float = 0.061
+
+
+def pin_pose(
+    ee_pose: FloatArray, radius: float = 0.017, length: float = 0.061, contact_z: float = 0.06
+) -> PinPose:
+    """The pin held at end-effector pose ``ee_pose``.
+
+    ``contact_z`` is the end-effector height that puts the pin on the plate, so the pin
+    axis lies ``contact_z - radius`` below the end effector along its x (approach) axis.
+    """
+    approach = ee_pose[:3, 0]
+    centre = ee_pose[:3, 3] + (contact_z - radius) * approach
+    axis = ee_pose[:3, 1]
+    return PinPose(
+        centre=(float(centre[0]), float(centre[1]), float(centre[2])),
+        axis=(float(axis[0]), float(axis[1]), float(axis[2])),
+        radius=radius,
+        length=length,
+    )
+
+
+class WidowX250s:
+    """Kinematics of the Interbotix WidowX-250s 6-DoF (joints in radians)."""
+
+    def __init__(self) -> None:
+        self.slist = SLIST
+        self.home = M_HOME
+        self.lower = np.radians([lo for lo, _ in JOINT_LIMITS_DEG])
+        self.upper = np.radians([hi for _, hi in JOINT_LIMITS_DEG])
+        self.velocity_limit = VELOCITY_LIMIT
+
+    def fk(self, joints: FloatArray | list[float]) -> FloatArray:
+        """Pose of ``ee_gripper`` in ``base_link`` for six joint angles."""
+        q = np.asarray(joints, dtype=np.float64)
+        if q.shape != (6,):
+            raise Unreachable(f"expected 6 joint angles, got shape {q.shape}")
+        pose: FloatArray = mr.FKinSpace(self.home, self.slist, q)
+        return pose
+
+    def limit_violation(self, joints: FloatArray) -> str:
+        """A description of the first joint outside its limits, '' when all are inside."""
+        for k, name in enumerate(JOINT_NAMES):
+            if not self.lower[k] - _TOL_LIMIT <= joints[k] <= self.upper[k] + _TOL_LIMIT:
+                lo, hi = JOINT_LIMITS_DEG[k]
+                return (
+                    f"{name} would need {math.degrees(joints[k]):.1f} deg "
+                    f"(limits {lo:.0f}..{hi:.0f})"
+                )
+        return ""
+
+    def ik(self, pose: FloatArray, seed_joints: FloatArray | None = None) -> FloatArray:
+        """Joint angles reaching ``pose`` (4x4), inside the joint limits.
+
+        Of all solutions the one closest to ``seed_joints`` is returned (without a seed:
+        elbow up, waist toward the target, wrist not flipped). Raises
+        :class:`Unreachable` with the reason when no solution exists.
+        """
+        target = np.asarray(pose, dtype=np.float64)
+        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+            raise Unreachable("the pose must be a finite 4x4 matrix")
+        candidates = self.candidates(target, seed_joints)
+        for guess in candidates:
+            if self._residual_ok(guess, target):
+                return guess
+            polished, ok = mr.IKinSpace(
+                self.slist, self.home, target, guess, _TOL_ORIENTATION, _TOL_POSITION
+            )
+            joints = _wrap_all(np.asarray(polished, dtype=np.float64))
+            if ok and self._residual_ok(joints, target) and not self.limit_violation(joints):
+                return joints
+        raise Unreachable("inverse kinematics did not converge (near a singularity)")
+
+    def candidates(self, pose: FloatArray, seed_joints: FloatArray | None) -> list[FloatArray]:
+        """Closed-form solutions inside the joint limits, best first; raises
+        :class:`Unreachable` when there is none."""
+        solutions, reason = _closed_form(pose)
+        if not solutions:
+            raise Unreachable(reason)
+        inside = [q for q in solutions if not self.limit_violation(q)]
+        if not inside:
+            raise Unreachable(self.limit_violation(solutions[0]))
+        if seed_joints is not None:
+            seed = np.asarray(seed_joints, dtype=np.float64)
+            inside.sort(key=lambda q: float(np.abs(q - seed).max()))
+        return inside
+
+    def _residual_ok(self, joints: FloatArray, target: FloatArray) -> bool:
+        reached = self.fk(joints)
+        position = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
+        rotation = reached[:3, :3].T @ target[:3, :3]
+        angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
+        return position < 10 * _TOL_POSITION and angle < 10 * _TOL_ORIENTATION
+
+
+def _wrap_all(q: FloatArray) -> FloatArray:
+    wrapped: FloatArray = (q + np.pi) % (2.0 * np.pi) - np.pi
+    return wrapped
+
+
+def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
+    """All closed-form solutions (up to eight), in preference order, and, when there is
+    none, why not."""
+    rotation = pose[:3, :3]
+    wrist = pose[:3, 3] - _WRIST_TO_EE * rotation[:, 0]
+    radial = math.hypot(wrist[0], wrist[1])
+    rise = wrist[2] - _SHOULDER_Z
+    reach = math.hypot(radial, rise)
+    cos_bend = (reach**2 - _L1**2 - _FOREARM**2) / (2.0 * _L1 * _FOREARM)
+    if cos_bend > 1.0:
+        return [], (
+            f"the wrist would be {reach:.3f} m from the shoulder, the arm reaches "
+            f"{_L1 + _FOREARM:.3f} m"
+        )
+    if cos_bend < -1.0:
+        return [], f"the wrist would be {reach:.3f} m from the shoulder, too close to fold to"
+    waist = math.atan2(wrist[1], wrist[0])
+    solutions: list[FloatArray] = []
+    for waist_angle, direction in ((waist, 1.0), (_wrap(waist + math.pi), -1.0)):
+        beta = math.atan2(rise, direction * radial)
+        for bend in (math.acos(cos_bend), -math.acos(cos_bend)):
+            kappa = math.atan2(_FOREARM * math.sin(bend), _L1 + _FOREARM * math.cos(bend))
+            shoulder = _PHI_UPPER - (beta + kappa)
+            elbow = bend - _PHI_UPPER
+            forearm = _rot(2, waist_angle) @ _rot(1, shoulder + elbow)
+            for wrist_angles in _wrist_xyx(forearm.T @ rotation):
+                solutions.append(_wrap_all(np.array([waist_angle, shoulder, elbow, *wrist_angles])))
+    return solutions, ""
+
+
+def _wrist_xyx(rotation: FloatArray) -> list[tuple[float, float, float]]:
+    """Both (roll, pitch, roll) decompositions Rx(a) Ry(b) Rx(c) of a rotation."""
+    b = math.acos(max(-1.0, min(1.0, float(rotation[0, 0]))))
+    if math.sin(b) < 1e-9:  # wrist singularity: only a + c is defined
+        return [(0.0, b, math.atan2(float(rotation[2, 1]), float(rotation[1, 1])))]
+    a = math.atan2(float(rotation[1, 0]), -float(rotation[2, 0]))
+    c = math.atan2(float(rotation[0, 1]), float(rotation[0, 2]))
+    return [(a, b, c), (a + math.pi, -b, c + math.pi)]
+
+
+@dataclass
+class MotionTiming:
+    """Durations (s) and heights (m) of one roll on the original rig (METHOD.md).
+
+    ``overhead_s`` is the rest of a real iteration (capture, perception, planning): the
+    logs' 6.93 s per iteration minus 6.5 s of motion. ``speed_limit`` decides what a
+    segment too fast for the joint velocity limit does: ``"stretch"`` (takes as long as
+    the limit needs) or ``"raise"`` (:class:`Unreachable`, as the Interbotix SDK's
+    limit check refuses such a move).
+    """
+
+    approach_s: float = 0.5
+    descend_s: float = 1.5
+    wait_s: float = 0.5
+    roll_s: float = 2.5
+    lift_s: float = 1.0
+    ready_s: float = 0.5
+    overhead_s: float = 0.43
+    z_above: float = 0.158
+    ready: list[float] = field(default_factory=lambda: [0.057, 0.0, 0.158])
+    ready_yaw: float = 0.0
+    roll_step_m: float = 0.01
+    speed_limit: str = "stretch"
+
+    @property
+    def motion_s(self) -> float:
+        """Nominal arm motion time of one roll."""
+        return (
+            self.approach_s
+            + self.descend_s
+            + self.wait_s
+            + self.roll_s
+            + self.lift_s
+            + self.ready_s
+        )
+
+    @property
+    def cycle_s(self) -> float:
+        """Nominal time of one loop iteration (motion and overhead)."""
+        return self.motion_s + self.overhead_s
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """One commanded end-effector pose and the time to reach it from the previous one."""
+
+    label: str
+    pose: FloatArray
+    duration_s: float
+
+
+@dataclass(frozen=True)
+class StrokeMotion:
+    """A planned roll: the joints at the start (ready pose) and at every waypoint, the
+    time each segment takes (stretched where the velocity limit needs it)."""
+
+    waypoints: list[Waypoint]
+    start_joints: FloatArray
+    joints: FloatArray  # (n_waypoints, 6)
+    durations_s: FloatArray  # (n_waypoints,)
+    overhead_s: float
+
+    @property
+    def duration_s(self) -> float:
+        """Motion time of the stroke."""
+        return float(self.durations_s.sum())
+
+    @property
+    def cycle_s(self) -> float:
+        """Motion plus the per-iteration overhead: what the simulated clock advances."""
+        return self.duration_s + self.overhead_s
+
+
+def ee_yaw(stroke: Stroke) -> float:
+    """End-effector yaw for a stroke: the motion heading, plus pi/2 when the pin axis
+    must point along the motion (Side-Shrink)."""
+    return stroke.yaw + (math.pi / 2.0 if stroke.pin_along_motion else 0.0)
+
+
+def stroke_waypoints(
+    stroke: Stroke, timing: MotionTiming, yaw: float | None = None
+) -> list[Waypoint]:
+    """The waypoints of one roll: approach above S, touch S, wait, a Cartesian roll to E
+    (one pose every ``roll_step_m``), lift above E, back to the ready pose.
+
+    ``yaw`` overrides the end-effector yaw (default :func:`ee_yaw`); the pin is
+    symmetric, so yaw and yaw + pi roll the same line.
+    """
+    heading = ee_yaw(stroke) if yaw is None else yaw
+    sx, sy, sz = stroke.start
+    ex, ey, ez = stroke.end
+    length = math.hypot(ex - sx, ey - sy)
+    steps = max(1, math.ceil(length / timing.roll_step_m))
+    waypoints = [
+        Waypoint("approach", pose_for(sx, sy, timing.z_above, heading), timing.approach_s),
+        Waypoint("touch", pose_for(sx, sy, sz, heading), timing.descend_s),
+        Waypoint("wait", pose_for(sx, sy, sz, heading), timing.wait_s),
+    ]
+    for k in range(1, steps + 1):
+        f = k / steps
+        pose = pose_for(sx + f * (ex - sx), sy + f * (ey - sy), sz + f * (ez - sz), heading)
+        waypoints.append(Waypoint("roll", pose, timing.roll_s / steps))
+    waypoints.append(Waypoint("lift", pose_for(ex, ey, timing.z_above, heading), timing.lift_s))
+    waypoints.append(Waypoint("ready", ready_pose(timing), timing.ready_s))
+    return waypoints
+
+
+def ready_pose(timing: MotionTiming) -> FloatArray:
+    """The pose the arm waits in while the camera looks (out of the camera's way)."""
+    if len(timing.ready) != 3:
+        raise Unreachable(f"timing.ready must be [x, y, z], got {timing.ready}")
+    x, y, z = timing.ready
+    return pose_for(x, y, z, timing.ready_yaw)
+
+
+def plan_stroke(
+    arm: WidowX250s, stroke: Stroke, timing: MotionTiming, start_joints: FloatArray | None = None
+) -> StrokeMotion:
+    """Joint solutions and segment times for one roll, from ``start_joints`` (default:
+    the ready pose).
+
+    Of the two equivalent pin yaws the one needing the slower wrist motion is used.
+    Raises :class:`Unreachable` naming the waypoint that fails (out of reach, a joint
+    limit, or with ``speed_limit="raise"`` a segment too fast for the joints).
+    """
+    if timing.speed_limit not in ("stretch", "raise"):
+        raise Unreachable(
+            f"timing.speed_limit must be 'stretch' or 'raise', got {timing.speed_limit!r}"
+        )
+    ready = arm.ik(ready_pose(timing))
+    start = ready if start_joints is None else np.asarray(start_joints, dtype=np.float64)
+    yaws = [_wrap(ee_yaw(stroke)), _wrap(ee_yaw(stroke) + math.pi)]
+    yaws.sort(key=lambda yaw: _wrist_rate(arm, stroke, timing, yaw, start, ready))
+    try:
+        return _solve(arm, stroke_waypoints(stroke, timing, yaws[0]), start, timing)
+    except Unreachable as first:
+        try:
+            return _solve(arm, stroke_waypoints(stroke, timing, yaws[1]), start, timing)
+        except Unreachable:
+            raise first from None
+
+
+def _wrist_rate(
+    arm: WidowX250s,
+    stroke: Stroke,
+    timing: MotionTiming,
+    yaw: float,
+    start: FloatArray,
+    ready: FloatArray,
+) -> float:
+    """Fastest joint rate (rad/s) of the approach and return segments with this yaw, from
+    the closed-form solutions alone (inf when either end is out of reach)."""
+    try:
+        above_s = arm.candidates(
+            pose_for(stroke.start[0], stroke.start[1], timing.z_above, yaw), start
+        )[0]
+        above_e = arm.candidates(
+            pose_for(stroke.end[0], stroke.end[1], timing.z_above, yaw), above_s
+        )[0]
+    except Unreachable:
+        return math.inf
+    return max(
+        float(np.abs(above_s - start).max()) / timing.approach_s,
+        float(np.abs(ready - above_e).max()) / timing.ready_s,
+    )
+
+
+def _solve(
+    arm: WidowX250s, waypoints: list[Waypoint], start: FloatArray, timing: MotionTiming
+) -> StrokeMotion:
+    joints = np.empty((len(waypoints), 6))
+    durations = np.empty(len(waypoints))
+    previous = start
+    for k, waypoint in enumerate(waypoints):
+        try:
+            same = k > 0 and np.array_equal(waypoint.pose, waypoints[k - 1].pose)
+            q = previous if same else arm.ik(waypoint.pose, seed_joints=previous)
+        except Unreachable as error:
+            x, y, z = waypoint.pose[:3, 3]
+            raise Unreachable(
+                f"{waypoint.label} pose ({x:.2f}, {y:.2f}, {z:.3f}) is out of reach: {error}"
+            ) from None
+        needed = float(np.abs(q - previous).max()) / arm.velocity_limit
+        if needed > waypoint.duration_s * (1.0 + 1e-6) and timing.speed_limit == "raise":
+            name = JOINT_NAMES[int(np.abs(q - previous).argmax())]
+            raise Unreachable(
+                f"{waypoint.label} segment needs {needed:.2f} s for the {name} at "
+                f"{arm.velocity_limit:.2f} rad/s, planned {waypoint.duration_s:.2f} s"
+            )
+        joints[k] = q
+        durations[k] = max(waypoint.duration_s, needed)
+        previous = q
+    return StrokeMotion(
+        waypoints, np.asarray(start, dtype=np.float64), joints, durations, timing.overhead_s
+    )

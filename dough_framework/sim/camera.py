@@ -1,0 +1,412 @@
+"""The simulated overhead RGB-D camera: renders the height field like a RealSense D435i.
+
+Depth is the z-depth along the optical axis in millimetres (RealSense z16, aligned to
+colour), computed by intersecting every pixel's ray with the height field and passed
+through the D435 artefact model of :mod:`dough_framework.sim.sensor_noise`. Colour is a white
+sheet with the printed target outline under a Lambertian-shaded dough (and pin), the
+lens blur and sensor noise. All randomness comes from the generator given to
+:class:`SimCamera`; the same seed gives bit-identical frames.
+
+Frames: the camera optical frame is OpenCV's (x right = image u, y down = image v,
+z forward). The default mount looks straight down from ``mount_height_m`` over
+``look_at`` with image u along base -y and v along base -x, like the original rig.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from dough_framework.errors import ConfigError, DoughError
+from dough_framework.sim.arm import PinPose
+from dough_framework.sim.heightfield import HeightField
+from dough_framework.sim.sensor_noise import SensorNoise
+from dough_framework.types import CameraIntrinsics, FloatArray, UInt8Array, UInt16Array
+
+F32 = np.float32
+Float32Array = npt.NDArray[np.float32]
+
+# Nominal camera-to-base rotation: optical x -> base -y, y -> base -x, z -> base -z.
+_NOMINAL = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+class RenderError(DoughError):
+    """The simulated camera was given something it cannot draw."""
+
+
+@dataclass
+class CameraParams:
+    """The simulated D435i: optics, mount, depth artefacts and colour appearance.
+
+    Mount: ``extrinsic`` (16 numbers, row-major camera-optical -> base 4x4) or, when
+    None, a camera ``mount_height_m`` above the plate whose optical axis hits the plate
+    at ``look_at`` after ``roll_deg`` about the optical axis (from the nominal u -> -y,
+    v -> -x) and ``tilt_deg`` of the axis toward +v. The original rig's hand-eye
+    matrix is roll -5.1 deg, tilt 1.9 deg (the notes' "95 deg roll" counts from a
+    camera with u along base -x).
+
+    Depth artefacts (D435, Intel's model): disparity noise ``disparity_sigma_px`` and
+    quantisation ``subpixel_px`` on the depth imager (focal ``depth_fx_px`` at 640 px
+    wide, scaled with ``width``; ``baseline_m``), optionally correlated over
+    ``noise_corr_px`` depth pixels; blob dropouts (``dropout_fraction`` of the pixels,
+    blobs of ``dropout_radius_px``); flying pixels at depth jumps above
+    ``flying_edge_m`` (``flying_fraction`` of them); the stereo shadow left of raised
+    edges. ``enable_noise=False`` gives the ideal frames (no noise, no artefacts).
+
+    Colour: ``sheet_bgr`` and the material albedo are the colours of a flat surface
+    under the light (``light_dir`` points toward it, ``ambient`` share); the printed
+    outline is ``outline_width_m`` wide in ``outline_bgr``; ``blur_sigma_px`` lens blur;
+    ``color_sigma`` Gaussian sensor noise (grey levels).
+    """
+
+    width: int = 640
+    height: int = 480
+    fx: float = 610.0
+    fy: float = 610.0
+    cx: float = 320.0
+    cy: float = 240.0
+    extrinsic: list[float] | None = None
+    mount_height_m: float = 0.60
+    look_at: list[float] = field(default_factory=lambda: [0.172, 0.006])
+    roll_deg: float = 0.0
+    tilt_deg: float = 0.0
+    depth_fx_px: float = 337.0
+    baseline_m: float = 0.05
+    disparity_sigma_px: float = 0.08
+    subpixel_px: float = 1.0 / 32.0
+    noise_corr_px: float = 0.0
+    dropout_fraction: float = 0.002
+    dropout_radius_px: float = 2.0
+    flying_edge_m: float = 0.004
+    flying_fraction: float = 0.5
+    stereo_shadow: bool = True
+    color_sigma: float = 1.0
+    blur_sigma_px: float = 0.5
+    light_dir: list[float] = field(default_factory=lambda: [0.3, -0.2, 1.0])
+    ambient: float = 0.4
+    sheet_bgr: list[float] = field(default_factory=lambda: [170.0, 174.0, 180.0])
+    outline_bgr: list[float] = field(default_factory=lambda: [25.0, 25.0, 25.0])
+    outline_width_m: float = 0.001
+    pin_bgr: list[float] = field(default_factory=lambda: [150.0, 152.0, 158.0])
+    opaque_m: float = 0.0005
+    enable_noise: bool = True
+
+
+def mount_extrinsic(params: CameraParams) -> FloatArray:
+    """The 4x4 camera-optical -> base transform the params describe."""
+    if params.extrinsic is not None:
+        if len(params.extrinsic) != 16:
+            raise ConfigError(
+                f"camera extrinsic needs 16 numbers (row-major 4x4), got {len(params.extrinsic)}"
+            )
+        pose = np.asarray(params.extrinsic, dtype=np.float64).reshape(4, 4)
+        rotation = pose[:3, :3]
+        if (
+            np.abs(rotation.T @ rotation - np.eye(3)).max() > 1e-3
+            or np.linalg.det(rotation) < 0
+            or np.abs(pose[3] - (0, 0, 0, 1)).max() > 1e-9
+        ):
+            raise ConfigError("camera extrinsic is not a rigid transform: check the matrix")
+        return pose
+    if len(params.look_at) != 2:
+        raise ConfigError(f"camera look_at must be [x, y], got {params.look_at}")
+    roll, tilt = math.radians(params.roll_deg), math.radians(params.tilt_deg)
+    cr, sr, ct, st = math.cos(roll), math.sin(roll), math.cos(tilt), math.sin(tilt)
+    about_axis = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
+    tilt_toward_v = np.array([[1.0, 0.0, 0.0], [0.0, ct, st], [0.0, -st, ct]])
+    rotation = _NOMINAL @ about_axis @ tilt_toward_v
+    axis = rotation[:, 2]
+    pose = np.eye(4)
+    pose[:3, :3] = rotation
+    pose[:3, 3] = np.array([*params.look_at, 0.0]) - axis * (params.mount_height_m / -axis[2])
+    return pose
+
+
+def _unit(vector: list[float], what: str) -> FloatArray:
+    v = np.asarray(vector, dtype=np.float64)
+    if v.shape != (3,) or not np.all(np.isfinite(v)) or np.linalg.norm(v) == 0:
+        raise ConfigError(f"{what} must be three finite numbers, not all zero; got {vector}")
+    unit: FloatArray = v / np.linalg.norm(v)
+    return unit
+
+
+def _bgr(values: list[float] | tuple[int, int, int], what: str) -> FloatArray:
+    v = np.asarray(values, dtype=np.float64)
+    if v.shape != (3,) or not np.all((v >= 0) & (v <= 255)):
+        raise RenderError(f"{what} must be three numbers in 0..255 (B, G, R); got {values}")
+    return v
+
+
+class SimCamera:
+    """Renders (colour BGR uint8, depth uint16 mm) frames of the simulated plate."""
+
+    def __init__(self, params: CameraParams, rng: np.random.Generator) -> None:
+        p = params
+        if p.width <= 0 or p.height <= 0 or p.fx <= 0 or p.fy <= 0:
+            raise ConfigError("camera width, height, fx and fy must be positive")
+        self.params = p
+        self.rng = rng
+        self.intrinsics = CameraIntrinsics(p.width, p.height, p.fx, p.fy, p.cx, p.cy, 0.001)
+        self.camera_to_base = mount_extrinsic(p)
+        self._light = _unit(p.light_dir, "camera light_dir")
+        if self._light[2] <= 0:
+            raise ConfigError("camera light_dir must point up (positive z)")
+        self._sheet = _bgr(p.sheet_bgr, "camera sheet_bgr")
+        self._ink = _bgr(p.outline_bgr, "camera outline_bgr")
+        self._steel = _bgr(p.pin_bgr, "camera pin_bgr")
+        self._flat_shade = p.ambient + (1.0 - p.ambient) * float(self._light[2])
+
+        # Per-pixel rays in the base frame, scaled to unit optical-axis component, so
+        # the ray parameter is the z-depth.
+        u, v = np.meshgrid(np.arange(p.width, dtype=np.float64), np.arange(p.height))
+        rays_cam = np.stack([(u - p.cx) / p.fx, (v - p.cy) / p.fy, np.ones_like(u)])
+        rays = np.einsum("ij,jhw->ihw", self.camera_to_base[:3, :3], rays_cam)
+        if rays[2].max() >= -1e-6:
+            raise ConfigError("the camera must look down at the plate with every pixel")
+        centre = self.camera_to_base[:3, 3]
+        if centre[2] <= 0:
+            raise ConfigError("the camera must be above the plate (z > 0)")
+        self._centre = centre
+        self._rays = rays.astype(F32)
+        self._plate_depth = (centre[2] / -rays[2]).astype(F32)  # z-depth of the plate
+        self._plate_x = (centre[0] + self._plate_depth * rays[0]).astype(F32)
+        self._plate_y = (centre[1] + self._plate_depth * rays[1]).astype(F32)
+        self._slope_x = (rays[0] / rays[2]).astype(F32)  # xy(z) = plate_xy + z * slope
+        self._slope_y = (rays[1] / rays[2]).astype(F32)
+        self._depth_per_z = (1.0 / rays[2]).astype(F32)  # z-depth(z) = plate + z / d_z
+        self._noise = SensorNoise(p, rng) if p.enable_noise else None
+        self._background: tuple[bytes, UInt8Array] | None = None
+
+    # ------------------------------------------------------------------ geometry
+    def project(self, points: FloatArray) -> FloatArray:
+        """Pixel (u, v) and z-depth (m) of base-frame points (N x 3) -> (N x 3)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        cam = (pts - self.camera_to_base[:3, 3]) @ self.camera_to_base[:3, :3]
+        z = cam[:, 2]
+        k = self.intrinsics
+        out: FloatArray = np.stack([k.fx * cam[:, 0] / z + k.cx, k.fy * cam[:, 1] / z + k.cy, z], 1)
+        return out
+
+    def _pixel_box(self, corners: FloatArray, margin: int) -> tuple[int, int, int, int] | None:
+        """Image rows v0:v1 and columns u0:u1 covering the projection of some points."""
+        uvz = self.project(corners)
+        if np.any(uvz[:, 2] <= 0):
+            return None
+        p = self.params
+        u0 = max(int(math.floor(uvz[:, 0].min())) - margin, 0)
+        u1 = min(int(math.ceil(uvz[:, 0].max())) + margin + 1, p.width)
+        v0 = max(int(math.floor(uvz[:, 1].min())) - margin, 0)
+        v1 = min(int(math.ceil(uvz[:, 1].max())) + margin + 1, p.height)
+        if u0 >= u1 or v0 >= v1:
+            return None
+        return v0, v1, u0, u1
+
+    # ------------------------------------------------------------------ render
+    def render(
+        self,
+        field: HeightField,
+        albedo_bgr: tuple[int, int, int],
+        printed_outline: FloatArray | None,
+        pin: PinPose | None = None,
+    ) -> tuple[UInt8Array, UInt16Array]:
+        """One frame: colour (H, W, 3) uint8 BGR and depth (H, W) uint16 millimetres
+        (0 = no data) of the dough ``field`` on the sheet with ``printed_outline`` (base
+        xy polygon, N x 2) and, when given, the ``pin``."""
+        h = np.asarray(field.h)
+        if h.ndim != 2 or not np.all(np.isfinite(h)):
+            raise RenderError("the height field must be a finite 2-D array")
+        albedo = _bgr(albedo_bgr, "albedo_bgr")
+        depth = self._plate_depth.copy()
+        color = self._sheet_with_outline(printed_outline).copy()
+        boxes = []
+        dough_box = self._draw_dough(field, albedo, depth, color)
+        if dough_box is not None:
+            boxes.append(dough_box)
+        if pin is not None:
+            pin_box = self._draw_pin(pin, depth, color)
+            if pin_box is not None:
+                boxes.append(pin_box)
+        p = self.params
+        if p.blur_sigma_px > 0:
+            color = np.asarray(cv2.GaussianBlur(color, (0, 0), p.blur_sigma_px), np.uint8)
+        if self._noise is None:
+            depth_mm: UInt16Array = np.rint(depth * 1000.0).astype(np.uint16)
+            return color, depth_mm
+        return self._noise.color_frame(color), self._noise.depth_frame(depth, boxes)
+
+    def _sheet_with_outline(self, outline: FloatArray | None) -> UInt8Array:
+        """The empty sheet with the printed outline (cached for the last outline)."""
+        poly = np.zeros((0, 2)) if outline is None else np.asarray(outline, dtype=np.float64)
+        if poly.ndim != 2 or poly.shape[1] != 2 or not np.all(np.isfinite(poly)):
+            raise RenderError("printed_outline must be a finite N x 2 array of base xy (m)")
+        key = poly.tobytes()
+        if self._background is not None and self._background[0] == key:
+            return self._background[1]
+        p = self.params
+        ink = np.zeros((p.height, p.width), np.uint8)
+        if len(poly) >= 2:
+            uvz = self.project(np.column_stack([poly, np.zeros(len(poly))]))
+            width_px = p.outline_width_m * 0.5 * (p.fx + p.fy) / float(np.median(uvz[:, 2]))
+            pts = np.rint(uvz[:, :2] * 16.0).astype(np.int32).reshape(-1, 1, 2)
+            cv2.polylines(ink, [pts], True, 255, max(1, round(width_px)), cv2.LINE_AA, 4)
+            if width_px < 1.0:  # thinner than a pixel: draw it fainter
+                ink = (ink * width_px).astype(np.uint8)
+        alpha = ink.astype(F32)[..., None] / 255.0
+        sheet = self._sheet.astype(F32) * (1.0 - alpha) + self._ink.astype(F32) * alpha
+        image = np.clip(np.rint(sheet), 0, 255).astype(np.uint8)
+        self._background = (key, image)
+        return image
+
+    def _draw_dough(
+        self, field: HeightField, albedo: FloatArray, depth: Float32Array, color: UInt8Array
+    ) -> tuple[int, int, int, int] | None:
+        """Ray-cast the height field into ``depth`` and ``color`` in place; returns the
+        image box it touched."""
+        rows, cols = np.nonzero(field.h > 0)
+        if rows.size == 0:
+            return None
+        ny, nx = field.shape
+        i0, i1 = max(int(rows.min()) - 1, 0), min(int(rows.max()) + 2, ny)
+        j0, j1 = max(int(cols.min()) - 1, 0), min(int(cols.max()) + 2, nx)
+        sub = np.ascontiguousarray(field.h[i0:i1, j0:j1], dtype=F32)
+        top = float(sub.max())
+        cell, (ox, oy) = field.cell, field.origin
+        x0, x1 = ox + (j0 - 0.5) * cell, ox + (j1 - 0.5) * cell
+        y0, y1 = oy + (i0 - 0.5) * cell, oy + (i1 - 0.5) * cell
+        corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (0.0, top)])
+        box = self._pixel_box(corners, margin=self._artefact_margin(top))
+        if box is None:
+            return None
+        v0, v1, u0, u1 = box
+        win = np.s_[v0:v1, u0:u1]
+        gx0 = (self._plate_x[win] - F32(ox)) / F32(cell) - F32(j0)
+        gy0 = (self._plate_y[win] - F32(oy)) / F32(cell) - F32(i0)
+        kx = self._slope_x[win] / F32(cell)
+        ky = self._slope_y[win] / F32(cell)
+        z = _first_hit(sub, gx0, gy0, kx, ky, top)
+        depth[win] = self._plate_depth[win] + z * self._depth_per_z[win]
+
+        shade = self._shade_grid(sub, cell)
+        mx, my = gx0 + z * kx, gy0 + z * ky
+        lit = cv2.remap(shade, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        alpha = np.clip(z / F32(self.params.opaque_m), 0.0, 1.0)[..., None]
+        dough = albedo.astype(F32) * lit[..., None]
+        mixed = color[win].astype(F32) * (1.0 - alpha) + dough * alpha
+        color[win] = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+        return box
+
+    def _artefact_margin(self, rise: float) -> int:
+        """Pixels around a raised object that the stereo shadow and flying pixels reach."""
+        p = self.params
+        plate = float(self._plate_depth.max())
+        near = max(plate - rise, 1e-3)
+        return 3 + math.ceil(p.fx * p.baseline_m * (1.0 / near - 1.0 / plate))
+
+    def _shade_grid(self, h: Float32Array, cell: float) -> Float32Array:
+        """Lambertian shading of the height-field normals, 1 on flat ground."""
+        gy, gx = np.gradient(h, cell)
+        lx, ly, lz = self._light
+        cosine = (lz - gx * lx - gy * ly) / np.sqrt(1.0 + gx * gx + gy * gy)
+        a = self.params.ambient
+        shade = (a + (1.0 - a) * np.maximum(cosine, 0.0)) / self._flat_shade
+        return shade.astype(F32)
+
+    def _draw_pin(
+        self, pin: PinPose, depth: Float32Array, color: UInt8Array
+    ) -> tuple[int, int, int, int] | None:
+        """Ray-cast the pin (a finite cylinder) over what is already drawn."""
+        centre = np.asarray(pin.centre, dtype=np.float64)
+        axis = np.asarray(pin.axis, dtype=np.float64)
+        if centre.shape != (3,) or axis.shape != (3,) or np.linalg.norm(axis) == 0:
+            raise RenderError("pin centre and axis must be 3-vectors, the axis non-zero")
+        axis = axis / np.linalg.norm(axis)
+        radius, half = pin.radius, 0.5 * pin.length
+        ends = [centre - half * axis, centre + half * axis]
+        corners = np.array(
+            [e + radius * (2.0 * np.array(s) - 1.0) for e in ends for s in np.ndindex(2, 2, 2)]
+        )
+        box = self._pixel_box(corners, margin=self._artefact_margin(float(corners[:, 2].max())))
+        if box is None:
+            return None
+        v0, v1, u0, u1 = box
+        win = np.s_[v0:v1, u0:u1]
+        d = self._rays[:, v0:v1, u0:u1].astype(np.float64)
+        w = self._centre - centre
+        d_axis = np.tensordot(axis, d, 1)
+        d_perp = d - axis[:, None, None] * d_axis
+        w_perp = w - axis * float(w @ axis)
+        a = np.einsum("ihw,ihw->hw", d_perp, d_perp)
+        b = 2.0 * np.tensordot(w_perp, d_perp, 1)
+        c = float(w_perp @ w_perp) - radius * radius
+        disc = b * b - 4.0 * a * c
+        t = (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
+        along = float(w @ axis) + t * d_axis
+        hit = (disc >= 0) & (t > 0) & (np.abs(along) <= half) & (t < depth[win])
+        if not hit.any():
+            return box
+        normal = (w[:, None, None] + t * d - axis[:, None, None] * along) / radius
+        a_ = self.params.ambient
+        lit = (a_ + (1.0 - a_) * np.maximum(np.tensordot(self._light, normal, 1), 0.0)) / (
+            self._flat_shade
+        )
+        steel = np.clip(np.rint(self._steel * lit[..., None]), 0, 255).astype(np.uint8)
+        depth[win] = np.where(hit, t, depth[win]).astype(F32)
+        color[win] = np.where(hit[..., None], steel, color[win])
+        return box
+
+
+def _first_hit(
+    h: Float32Array,
+    gx0: Float32Array,
+    gy0: Float32Array,
+    kx: Float32Array,
+    ky: Float32Array,
+    top: float,
+) -> Float32Array:
+    """Height where each ray first meets the surface, marching down from ``top``.
+
+    The ray through a pixel is at grid position (gx0 + z kx, gy0 + z ky) at height z.
+    Levels are close enough that a ray moves at most half a cell between two, the first
+    level below the surface brackets the hit, and two regula-falsi steps refine it.
+    """
+
+    def gap(z: Float32Array | np.float32) -> Float32Array:
+        mx, my = gx0 + z * kx, gy0 + z * ky
+        sampled = cv2.remap(h, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        return np.asarray(sampled, F32) - z
+
+    slope = float(max(np.abs(kx).max(), np.abs(ky).max()))
+    levels = int(min(max(math.ceil(2.0 * top * slope), 4), 64))
+    z_hi = np.full(gx0.shape, top, F32)
+    f_hi = gap(F32(top))
+    z_lo = np.zeros(gx0.shape, F32)
+    f_lo = np.zeros(gx0.shape, F32)
+    found = f_hi >= 0  # the ray touches the very top
+    z_lo[found], f_lo[found] = top, f_hi[found]
+    for k in range(1, levels + 1):
+        z = F32(top * (1.0 - k / levels))
+        f = gap(z)
+        new = ~found & (f >= 0)
+        z_lo[new], f_lo[new] = z, f[new]
+        above = ~found & ~new
+        z_hi[above], f_hi[above] = z, f[above]
+        found |= new
+        if found.all():
+            break
+    z_hit = z_lo.copy()
+    for _ in range(2):
+        span = f_lo - f_hi
+        bracket = span > 0
+        z_try = np.where(bracket, z_hi + (z_lo - z_hi) * (-f_hi) / np.where(bracket, span, 1), z_lo)
+        f_try = gap(z_try.astype(F32))
+        hit = f_try >= 0
+        z_lo = np.where(hit, z_try, z_lo).astype(F32)
+        f_lo = np.where(hit, f_try, f_lo).astype(F32)
+        z_hi = np.where(hit, z_hi, z_try).astype(F32)
+        f_hi = np.where(hit, f_hi, f_try).astype(F32)
+        z_hit = z_try.astype(F32)
+    return z_hit

@@ -1,0 +1,150 @@
+"""Sensor artefacts of a RealSense D435i, applied to ideal simulated frames.
+
+Depth (Intel's stereo model): the depth imager measures disparity d = f_d B / Z; its
+error is Gaussian in d (about 0.08 px), quantised to 1/32 px, so the depth error grows
+as Z^2 (sigma_Z = Z^2 sigma_d / (f_d B), about 1.7 mm at 0.6 m). The noise is drawn on
+the depth imager's own, coarser pixel grid and carried over to the aligned colour
+grid, as aligning depth to colour does. Around raised objects: flying pixels (depths
+between foreground and background at a jump) and the stereo shadow (background the
+second imager cannot see, no data). Blob dropouts anywhere. Colour: Gaussian noise.
+
+Gaussian samples come from uniform integers through a table of normal quantiles
+(65536 levels for depth, 256 for 8-bit colour): exact enough, and several times
+faster than drawing normals.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+from scipy.special import ndtri
+
+from dough_framework.types import FloatArray, UInt8Array, UInt16Array
+
+if TYPE_CHECKING:
+    from dough_framework.sim.camera import CameraParams
+
+F32 = np.float32
+Box = tuple[int, int, int, int]  # image rows v0:v1, columns u0:u1
+
+
+class SensorNoise:
+    """The D435i artefact model for one camera; every draw comes from ``rng``."""
+
+    def __init__(self, params: CameraParams, rng: np.random.Generator) -> None:
+        p = params
+        self.params = p
+        self.rng = rng
+        self.depth_fx = p.depth_fx_px * p.width / 640.0
+        self.fb = self.depth_fx * p.baseline_m  # px * m
+        self.step = p.subpixel_px
+        self.depth_shape = (
+            max(1, round(p.height * self.depth_fx / p.fx)),
+            max(1, round(p.width * self.depth_fx / p.fx)),
+        )
+        self._normal16 = ndtri((np.arange(65536) + 0.5) / 65536.0).astype(F32)
+        self._noise_gain = F32(p.disparity_sigma_px / p.subpixel_px / self._corr_std())
+        # z16 millimetres of every quantised disparity q (in subpixel steps); 0 = no data.
+        q = np.arange(1, 65536, dtype=np.float64)
+        mm = np.minimum(np.rint(1000.0 * self.fb / (q * self.step)), 65535)
+        self._mm_of_q = np.concatenate([[0], mm]).astype(np.uint16)
+        levels = np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0))
+        self._color_up = np.clip(levels, 0, 255).astype(np.uint8)
+        self._color_down = np.clip(-levels, 0, 255).astype(np.uint8)
+
+    def _corr_std(self) -> float:
+        """Std of unit white noise after the correlation blur (1 without one)."""
+        sigma = self.params.noise_corr_px
+        if sigma <= 0:
+            return 1.0
+        kernel = cv2.getGaussianKernel(_ksize(sigma), sigma)
+        return float((kernel**2).sum())
+
+    # ------------------------------------------------------------------ depth
+    def depth_frame(self, depth_m: FloatArray, boxes: list[Box]) -> UInt16Array:
+        """Noisy z16 depth (mm) from the ideal z-depth (m, float32, changed in place);
+        ``boxes`` are the image boxes around raised objects (edge artefacts)."""
+        p = self.params
+        shadows = [self._stereo_shadow(depth_m[v0:v1, u0:u1]) for v0, v1, u0, u1 in boxes]
+        if p.flying_fraction > 0:
+            for v0, v1, u0, u1 in boxes:
+                self._flying_pixels(depth_m[v0:v1, u0:u1])
+        disparity = F32(self.fb / self.step) / depth_m  # in subpixel steps
+        if p.disparity_sigma_px > 0:
+            disparity += self._disparity_noise()
+        q = np.clip(np.rint(disparity), 0, 65535).astype(np.uint16)
+        depth_mm: UInt16Array = self._mm_of_q[q]
+        for (v0, v1, u0, u1), shadow in zip(boxes, shadows, strict=True):
+            if shadow is not None:
+                depth_mm[v0:v1, u0:u1][shadow] = 0
+        self._dropouts(depth_mm)
+        return depth_mm
+
+    def _disparity_noise(self) -> FloatArray:
+        """Disparity noise (subpixel steps) on the depth imager grid, at colour size."""
+        p = self.params
+        draw = self.rng.integers(0, 65536, self.depth_shape, dtype=np.uint16)
+        noise = self._normal16[draw]
+        if p.noise_corr_px > 0:
+            k = _ksize(p.noise_corr_px)
+            noise = cv2.GaussianBlur(noise, (k, k), p.noise_corr_px)
+        noise *= self._noise_gain
+        big: FloatArray = cv2.resize(noise, (p.width, p.height), interpolation=cv2.INTER_NEAREST)
+        return big
+
+    def _stereo_shadow(self, depth_m: FloatArray) -> np.ndarray | None:
+        """Pixels the second imager (baseline along +u) cannot see: background left of
+        a raised edge, hidden by a pixel k to its right whose disparity exceeds its own
+        by more than k colour pixels."""
+        if not self.params.stereo_shadow:
+            return None
+        disparity = F32(self.params.fx * self.params.baseline_m) / depth_m
+        reach = math.ceil(float(disparity.max() - disparity.min()))
+        shadow = np.zeros(depth_m.shape, bool)
+        for k in range(1, min(reach, depth_m.shape[1] - 1) + 1):
+            shadow[:, :-k] |= disparity[:, k:] - disparity[:, :-k] > k
+        return shadow
+
+    def _flying_pixels(self, depth_m: FloatArray) -> None:
+        """Mix foreground and background depth at some pixels of every depth jump."""
+        p = self.params
+        kernel = np.ones((3, 3), np.uint8)
+        near, far = cv2.erode(depth_m, kernel), cv2.dilate(depth_m, kernel)
+        edge = np.flatnonzero(far - near > p.flying_edge_m)
+        if edge.size == 0:
+            return
+        chosen = edge[self.rng.random(edge.size) < p.flying_fraction]
+        mix = self.rng.random(chosen.size).astype(F32)
+        flat = depth_m.reshape(-1)
+        flat[chosen] = near.reshape(-1)[chosen] + mix * (far - near).reshape(-1)[chosen]
+
+    def _dropouts(self, depth_mm: UInt16Array) -> None:
+        """Small blobs of no data (0), ``dropout_fraction`` of the image on average."""
+        p = self.params
+        if p.dropout_fraction <= 0 or p.dropout_radius_px <= 0:
+            return
+        blob_area = math.pi * p.dropout_radius_px**2
+        count = int(self.rng.poisson(p.dropout_fraction * p.width * p.height / blob_area))
+        u = self.rng.random(count) * p.width
+        v = self.rng.random(count) * p.height
+        radius = p.dropout_radius_px * (0.5 + self.rng.random(count))
+        for k in range(count):
+            centre = (round(u[k] * 16), round(v[k] * 16))
+            cv2.circle(depth_mm, centre, round(radius[k] * 16), 0, -1, cv2.LINE_8, 4)
+
+    # ------------------------------------------------------------------ colour
+    def color_frame(self, color: UInt8Array) -> UInt8Array:
+        """Colour with Gaussian sensor noise of ``color_sigma`` grey levels."""
+        if self.params.color_sigma <= 0:
+            return color
+        draw = self.rng.integers(0, 256, color.shape, dtype=np.uint8)
+        up = cv2.LUT(draw, self._color_up)
+        down = cv2.LUT(draw, self._color_down)
+        return np.asarray(cv2.subtract(cv2.add(color, up), down), np.uint8)
+
+
+def _ksize(sigma: float) -> int:
+    return 2 * math.ceil(3.0 * sigma) + 1
