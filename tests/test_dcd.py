@@ -87,6 +87,8 @@ def test_sgd_deforms_source_toward_target() -> None:
     assert losses.shape == (101,)
     assert points.shape == source.shape
     assert losses[-1] < 0.9 * losses[0]
+    tree = cKDTree(target)
+    assert tree.query(points)[0].mean() < 0.5 * tree.query(source)[0].mean()
     # mostly downhill: small rises from neighbour switches are allowed
     assert np.mean(np.diff(losses) <= 1e-9) > 0.8
     assert deform_by_sgd(source, target, steps=3, lr=0.1, alpha=100.0)[1] == pytest.approx(
