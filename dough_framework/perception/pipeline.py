@@ -1,0 +1,177 @@
+"""The perception pipeline the kernel calls: ``observe(frame)`` and ``evaluate(obs,
+target)``. It only sees frames and a rig calibration, never where frames come from."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from dough_framework.errors import ConfigError, PerceptionError
+from dough_framework.perception import metrics
+from dough_framework.perception.cloud import filter_cloud
+from dough_framework.perception.params import PerceptionParams
+from dough_framework.perception.polygons import ccw, offset_outward, rasterize
+from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
+from dough_framework.perception.segmentation import Segmentation, segment
+from dough_framework.types import BoolArray, FloatArray, Frame, Metrics, Observation, Target
+
+IOU_MODES = ("metric", "pixel")
+
+
+@dataclass
+class _TargetCache:
+    """What evaluation needs of one target, computed once."""
+
+    target: Target
+    origin: FloatArray
+    size: int
+    grid: BoolArray
+    disc: FloatArray
+    tree: cKDTree
+
+
+class Perception:
+    """Segmentation, cloud and metrics for one rig calibration and parameter set."""
+
+    def __init__(self, rig: Rig, params: PerceptionParams) -> None:
+        if params.iou_mode not in IOU_MODES:
+            raise ConfigError(
+                f"perception.iou_mode must be one of {', '.join(IOU_MODES)}, "
+                f"got {params.iou_mode!r}"
+            )
+        if params.iou_cell_m <= 0 or params.iou_half_size_m <= 0 or params.chamfer_spacing_m <= 0:
+            raise ConfigError(
+                "perception.iou_cell_m, iou_half_size_m and chamfer_spacing_m must be > 0"
+            )
+        if (
+            len(params.crop_min) != 3
+            or len(params.crop_max) != 3
+            or any(lo >= hi for lo, hi in zip(params.crop_min, params.crop_max, strict=True))
+        ):
+            raise ConfigError("perception.crop_min/crop_max must be [x, y, z] with min < max")
+        self.rig = rig
+        self.params = params
+        self._cache: _TargetCache | None = None
+
+    # ------------------------------------------------------------------ observe
+    def segment(self, frame: Frame) -> Segmentation:
+        """Dough fragments of the frame inside the workspace crop (largest first)."""
+        check_frame_images(frame)
+        p = self.params
+        return segment(frame.color, plate_roi(self.rig, frame, p.crop_min, p.crop_max), p)
+
+    def observe(self, frame: Frame, need_cloud: bool = True) -> Observation:
+        """Everything perception extracts from ``frame``.
+
+        Raises PerceptionError for frames without dough, without usable depth (unless
+        ``need_cloud`` is False: then a frame without depth gets an empty cloud) or
+        whose cloud is empty after filtering.
+        """
+        p = self.params
+        seg = self.segment(frame)
+        areas = self._areas_m2(seg, frame)
+        keep = [i for i, a in enumerate(areas) if a >= p.min_fragment_area_m2]
+        if not keep:
+            raise PerceptionError(
+                f"no dough in frame {frame.index}: no saturated blob of at least "
+                f"{p.min_fragment_area_m2 * 1e6:.0f} mm^2 inside the workspace crop "
+                "(check the dough is in view, the lighting and perception.seg_*)"
+            )
+        labels = seg.labels(keep)
+        outline = ccw(self.rig.pixel_to_plate(_outline_px(seg.contours[keep[0]]), frame))
+        has_depth = frame.depth is not None or frame.points_camera is not None
+        cloud = self._cloud(frame, labels > 0) if need_cloud or has_depth else np.zeros((0, 3))
+        return Observation(
+            frame_index=frame.index,
+            stamp=frame.stamp,
+            mask=labels == 1,
+            labels=labels,
+            n_fragments=len(keep),
+            outline=outline,
+            cloud=cloud,
+            fragment_areas_m2=[areas[i] for i in keep],
+        )
+
+    def _areas_m2(self, seg: Segmentation, frame: Frame) -> list[float]:
+        """Pixel count times the plate area of one pixel at each fragment's centre."""
+        if seg.n_fragments == 0:
+            return []
+        centres = np.array([c.mean(axis=0) for c in seg.contours], dtype=np.float64)
+        probe = np.concatenate([centres, centres + [1.0, 0.0], centres + [0.0, 1.0]])
+        xy = self.rig.pixel_to_plate(probe, frame).reshape(3, -1, 2)
+        du, dv = xy[1] - xy[0], xy[2] - xy[0]
+        per_px = np.abs(du[:, 0] * dv[:, 1] - du[:, 1] * dv[:, 0])
+        return [float(a * s) for a, s in zip(seg.areas_px, per_px, strict=True)]
+
+    def _cloud(self, frame: Frame, dough: BoolArray) -> FloatArray:
+        p = self.params
+        if p.cloud_over_mask:
+            k = 2 * p.cloud_mask_margin_px + 1
+            pixels = cv2.dilate(dough.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+        else:
+            pixels = plate_roi(self.rig, frame, p.crop_min, p.crop_max)
+        cloud = filter_cloud(self.rig.cloud_base(frame, pixels), p)
+        if len(cloud) == 0:
+            raise PerceptionError(
+                f"empty cloud after filtering in frame {frame.index}: no dough point "
+                f"{p.plate_height_m * 1000:.0f} mm above the plate inside the crop box "
+                "(check the depth image and the rig's extrinsic)"
+            )
+        return cloud
+
+    # ------------------------------------------------------------------ evaluate
+    def evaluate(self, obs: Observation, target: Target) -> Metrics:
+        """IoU (metric grid and pixels), max height and Chamfer distance to the target.
+
+        Heights and Chamfer distance are NaN for an observation without a cloud;
+        ``iou_px`` is NaN when the target has no pixel mask.
+        """
+        p = self.params
+        cache = self._target_cache(target)
+        dough = rasterize(obs.outline, cache.origin, p.iou_cell_m, cache.size)
+        iou_metric = metrics.iou_masks(dough, cache.grid)
+        iou_px = math.nan if target.mask_px is None else metrics.iou_masks(obs.mask, target.mask_px)
+        if p.iou_mode == "pixel" and math.isnan(iou_px):
+            raise PerceptionError(
+                f"target {target.name!r} has no pixel mask: use perception.iou_mode=metric"
+            )
+        has_cloud = len(obs.cloud) > 0
+        return Metrics(
+            iou=iou_metric if p.iou_mode == "metric" else iou_px,
+            iou_px=iou_px,
+            max_height=metrics.max_height(obs.cloud) if has_cloud else math.nan,
+            chamfer=metrics.chamfer(obs.cloud, cache.disc, cache.tree) if has_cloud else math.nan,
+            dough_area_m2=obs.fragment_areas_m2[0] if obs.fragment_areas_m2 else 0.0,
+            n_fragments=obs.n_fragments,
+        )
+
+    def _target_cache(self, target: Target) -> _TargetCache:
+        if self._cache is None or self._cache.target is not target:
+            p = self.params
+            origin, size = metrics.grid_origin(target.center, p.iou_cell_m, p.iou_half_size_m)
+            disc = metrics.disc_points(target.outline, p.chamfer_spacing_m)
+            self._cache = _TargetCache(
+                target=target,
+                origin=origin,
+                size=size,
+                grid=rasterize(target.outline, origin, p.iou_cell_m, size),
+                disc=disc,
+                tree=cKDTree(disc),
+            )
+        return self._cache
+
+
+def _outline_px(contour: npt.NDArray[np.int32]) -> FloatArray:
+    """A fragment's outline in pixels on the true boundary (half a pixel outside the
+    boundary-pixel centres); tiny contours become their pixels' convex hull."""
+    pts = contour.astype(np.float64)
+    if len(pts) >= 3:
+        return offset_outward(pts, 0.5)
+    corners = pts[:, None, :] + np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+    hull = cv2.convexHull(corners.reshape(-1, 2).astype(np.float32))
+    return hull.reshape(-1, 2).astype(np.float64)
