@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import modern_robotics as mr
 import numpy as np
 
-from dough_framework.errors import DoughError
+from dough_framework.errors import ConfigError, DoughError
 from dough_framework.types import FloatArray, Stroke
 
 JOINT_NAMES: tuple[str, ...] = (
@@ -362,7 +362,7 @@ def stroke_waypoints(
 def ready_pose(timing: MotionTiming) -> FloatArray:
     """The pose the arm waits in while the camera looks (out of the camera's way)."""
     if len(timing.ready) != 3:
-        raise Unreachable(f"timing.ready must be [x, y, z], got {timing.ready}")
+        raise ConfigError(f"timing.ready must be [x, y, z], got {timing.ready}")
     x, y, z = timing.ready
     return pose_for(x, y, z, timing.ready_yaw)
 
@@ -378,7 +378,7 @@ def plan_stroke(
     limit, or with ``speed_limit="raise"`` a segment too fast for the joints).
     """
     if timing.speed_limit not in ("stretch", "raise"):
-        raise Unreachable(
+        raise ConfigError(
             f"timing.speed_limit must be 'stretch' or 'raise', got {timing.speed_limit!r}"
         )
     ready = arm.ik(ready_pose(timing))

@@ -71,7 +71,7 @@ class SensorNoise:
         shadows = [self._stereo_shadow(depth_m[v0:v1, u0:u1]) for v0, v1, u0, u1 in boxes]
         if p.flying_fraction > 0:
             for v0, v1, u0, u1 in boxes:
-                self._flying_pixels(depth_m[v0:v1, u0:u1])
+                depth_m[v0:v1, u0:u1] = self._flying_pixels(depth_m[v0:v1, u0:u1])
         disparity = F32(self.fb / self.step) / depth_m  # in subpixel steps
         if p.disparity_sigma_px > 0:
             disparity += self._disparity_noise()
@@ -108,18 +108,20 @@ class SensorNoise:
             shadow[:, :-k] |= disparity[:, k:] - disparity[:, :-k] > k
         return shadow
 
-    def _flying_pixels(self, depth_m: FloatArray) -> None:
-        """Mix foreground and background depth at some pixels of every depth jump."""
+    def _flying_pixels(self, depth_m: FloatArray) -> FloatArray:
+        """A copy of ``depth_m`` with foreground and background depth mixed at some
+        pixels of every depth jump."""
         p = self.params
         kernel = np.ones((3, 3), np.uint8)
         near, far = cv2.erode(depth_m, kernel), cv2.dilate(depth_m, kernel)
         edge = np.flatnonzero(far - near > p.flying_edge_m)
+        out = np.ascontiguousarray(depth_m)
         if edge.size == 0:
-            return
+            return out
         chosen = edge[self.rng.random(edge.size) < p.flying_fraction]
         mix = self.rng.random(chosen.size).astype(F32)
-        flat = depth_m.reshape(-1)
-        flat[chosen] = near.reshape(-1)[chosen] + mix * (far - near).reshape(-1)[chosen]
+        out.reshape(-1)[chosen] = near.reshape(-1)[chosen] + mix * (far - near).reshape(-1)[chosen]
+        return out
 
     def _dropouts(self, depth_mm: UInt16Array) -> None:
         """Small blobs of no data (0), ``dropout_fraction`` of the image on average."""
