@@ -1,0 +1,100 @@
+"""Median time per frame of the simulated RGB-D camera at 640 x 480, one core.
+
+Run: ``.venv/bin/python bench/bench_camera.py [--repeats N]``. The scene is the logs'
+start (a 28 mm radius, 18 mm high moulded cylinder with a rounded edge, lightly
+wobbled) on a 0.26 m grid, the T4.0 outline and the pin at the ready pose; each case
+reports the median and the 90th percentile, then a profile of the default case says
+where the time goes (own time of the camera's functions and of the numpy/OpenCV calls).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import cProfile  # noqa: E402
+import pstats  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from dough_framework.geometry import circle_polygon  # noqa: E402
+from dough_framework.sim.arm import MotionTiming, pin_pose, ready_pose  # noqa: E402
+from dough_framework.sim.camera import CameraParams, SimCamera  # noqa: E402
+from dough_framework.sim.heightfield import HeightField  # noqa: E402
+
+CENTER = (0.172, 0.006)
+GREEN = (48, 76, 13)
+
+
+def start_blob(cell: float, size: float = 0.26) -> HeightField:
+    """The logs' starting blob: rounded cylinder, 28 mm radius, 18 mm high."""
+    n = round(size / cell)
+    field = HeightField(np.zeros((n, n)), cell, (CENTER[0] - size / 2, CENTER[1] - size / 2))
+    xx, yy = field.xy()
+    r = np.hypot(xx - CENTER[0], yy - CENTER[1])
+    angle = np.arctan2(yy - CENTER[1], xx - CENTER[0])
+    radius = 0.028 + 0.0006 * np.cos(3 * angle)
+    edge, height = 0.004, 0.018
+    inner = radius - edge
+    rim = np.sqrt(np.clip(edge**2 - (r - inner) ** 2, 0.0, None))
+    field.h = np.where(r <= inner, height, np.where(r < radius, height - edge + rim, 0.0))
+    return field
+
+
+def time_frames(cam: SimCamera, args: tuple[object, ...], repeats: int) -> list[float]:
+    cam.render(*args)  # type: ignore[arg-type]  # warm the outline cache
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        cam.render(*args)  # type: ignore[arg-type]
+        times.append((time.perf_counter() - t0) * 1e3)
+    return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=100)
+    repeats = parser.parse_args().repeats
+    cv2.setNumThreads(1)
+    outline = circle_polygon(CENTER, 0.0508)
+    pin = pin_pose(ready_pose(MotionTiming()))
+    cases = [
+        ("default (noise, 1 mm grid, pin)", CameraParams(), start_blob(0.001), pin),
+        ("no pin", CameraParams(), start_blob(0.001), None),
+        ("0.5 mm grid", CameraParams(), start_blob(0.0005), pin),
+        ("noise off", CameraParams(enable_noise=False), start_blob(0.001), pin),
+        ("empty plate", CameraParams(), HeightField(np.zeros((260, 260)), 0.001, (0, 0)), None),
+    ]
+    print(f"{'case':34s} {'median ms':>10s} {'p90 ms':>8s}")
+    for label, params, field, pin_here in cases:
+        cam = SimCamera(params, np.random.default_rng(0))
+        times = time_frames(cam, (field, GREEN, outline, pin_here), repeats)
+        p90 = float(np.percentile(times, 90))
+        print(f"{label:34s} {statistics.median(times):10.2f} {p90:8.2f}")
+
+    cam = SimCamera(CameraParams(), np.random.default_rng(0))
+    field = start_blob(0.001)
+    cam.render(field, GREEN, outline, pin)
+    profile = cProfile.Profile()
+    profile.enable()
+    for _ in range(repeats):
+        cam.render(field, GREEN, outline, pin)
+    profile.disable()
+    stats = pstats.Stats(profile)
+    rows = []
+    for (path, _line, name), (_cc, _nc, tottime, _ct, _callers) in stats.stats.items():  # type: ignore[attr-defined]
+        where = os.path.basename(path) if path.startswith("/") else "builtin"
+        rows.append((tottime / repeats * 1e3, f"{where}:{name}"))
+    print("\nwhere the time goes (own time per frame, default case):")
+    for ms, name in sorted(rows, reverse=True)[:14]:
+        print(f"  {ms:6.2f} ms  {name}")
+
+
+if __name__ == "__main__":
+    main()
