@@ -43,14 +43,20 @@ def log_params(config: dict[str, Any], target: Target | None) -> dict[str, Any]:
     """Row 1 of a log: the original's run parameters from a resolved run config.
 
     The target shape is the original's circle when the target knows its pixel centre
-    and radius (``center``/``radius`` params), else its name and params as they are.
+    and radius (``center_px``/``radius_px`` params), else its name and params as they are.
     No wall-clock start time is written: logs of identical runs are identical.
     """
     shrink = _section_name(config, "shrink", "disabled")
     shape: dict[str, Any] | None = None
     if target is not None:
-        kind = "circle" if {"center", "radius"} <= set(target.params) else target.name
-        shape = {"type": kind, "params": dict(target.params)}
+        p = target.params
+        if "center_px" in p and "radius_px" in p:
+            shape = {
+                "type": "circle",
+                "params": {"center": p["center_px"], "radius": p["radius_px"]},
+            }
+        else:
+            shape = {"type": target.name, "params": dict(p)}
     return {
         "material": _dashed(_section_name(config, "material", "")),
         "start_method": _dashed(_section_name(config, "start_point", "")),

@@ -85,7 +85,7 @@ def target() -> Target:
     t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
     outline = np.c_[0.172 + 0.05 * np.cos(t), 0.006 + 0.05 * np.sin(t)]
     return Target(
-        "circle", outline, np.array([0.172, 0.006]), None, {"center": [31, 23], "radius": 5}
+        "circle", outline, np.array([0.172, 0.006]), None, {"center_px": [31, 23], "radius_px": 5}
     )
 
 

@@ -63,7 +63,7 @@ def test_round_trip_keeps_everything(recorded: tuple[Path, list]) -> None:
         seen = rec.observations[i]
         assert np.array_equal(seen.outline, obs.outline) and seen.n_fragments == 1
         assert seen.cloud is not None and np.allclose(seen.cloud, obs.cloud, atol=1e-7)
-    assert rec.target is not None and rec.target.params == {"center": [31, 23], "radius": 5}
+    assert rec.target is not None and rec.target.params == {"center_px": [31, 23], "radius_px": 5}
 
 
 def test_same_content_gives_identical_bytes(tmp_path: Path, recorded: tuple[Path, list]) -> None:
