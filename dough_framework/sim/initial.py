@@ -1,0 +1,90 @@
+"""The moulded dough at the start of a run: a cylinder with rounded top edge and noise.
+
+The paper moulds a 5.6 cm x 1.6 cm cylinder; the real logs start at 16-23 mm max
+height and IoU 0.30-0.32 against T4.0 (radius 50.8 mm), i.e. a blob of about 28 mm
+radius lying roughly centred on the target. Each run draws its own radius, height,
+edge rounding, centre offset and a few low-order wobbles of the rim and the top from
+the world's generator, so N = 3 runs differ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dough_framework.errors import ConfigError
+from dough_framework.sim.heightfield import HeightField
+from dough_framework.sim.relax import relax
+
+#: Sub-samples per cell side when rasterising the outline (anti-aliased volume).
+_SUPERSAMPLE = 4
+
+
+@dataclass(frozen=True)
+class InitialShape:
+    """Nominal moulded cylinder and the spread (1 sigma) of its seeded variations."""
+
+    radius_m: float = 0.028
+    height_m: float = 0.0165
+    edge_radius_m: float = 0.004
+    center_xy: tuple[float, float] = (0.172, 0.006)
+    radius_sigma_m: float = 0.0008
+    height_sigma_m: float = 0.0008
+    edge_sigma_m: float = 0.001
+    offset_sigma_m: float = 0.0015
+    wobble_m: float = 0.0006  # rim wobble amplitude (modes 2-4) and top tilt/dome
+
+
+def _profile(r: np.ndarray, radius: float, height: float, edge: float) -> np.ndarray:
+    """Thickness of a cylinder whose top edge is a quarter circle of radius ``edge``."""
+    inner = radius - edge
+    out = np.where(r <= inner, height, 0.0)
+    rim = (r > inner) & (r < radius)
+    out[rim] = height - edge + np.sqrt(np.maximum(edge**2 - (r[rim] - inner) ** 2, 0.0))
+    return out
+
+
+def moulded_cylinder(
+    grid_size_m: float,
+    cell: float,
+    center: tuple[float, float],
+    shape: InitialShape,
+    rng: np.random.Generator,
+    wall_angle_deg: float = 80.0,
+) -> HeightField:
+    """A square height field of side ``grid_size_m`` centred on ``center`` holding one
+    seeded moulded cylinder whose walls are relaxed to ``wall_angle_deg``."""
+    n = int(round(grid_size_m / cell))
+    if n < 20 or cell <= 0:
+        raise ConfigError(
+            f"grid of {grid_size_m} m at {cell} m cells is too small; use >= 20 cells"
+        )
+    origin = (center[0] - (n - 1) * cell / 2, center[1] - (n - 1) * cell / 2)
+    radius = shape.radius_m + shape.radius_sigma_m * rng.standard_normal()
+    height = shape.height_m + shape.height_sigma_m * rng.standard_normal()
+    edge = float(
+        np.clip(
+            shape.edge_radius_m + shape.edge_sigma_m * rng.standard_normal(),
+            0.5 * cell,
+            0.8 * min(radius, height),
+        )
+    )
+    cx, cy = (c + shape.offset_sigma_m * rng.standard_normal() for c in shape.center_xy)
+    modes = rng.standard_normal((3, 2)) * shape.wobble_m
+    tilt = rng.standard_normal(3) * shape.wobble_m  # x tilt, y tilt, dome (m at the rim)
+
+    sub = (np.arange(n * _SUPERSAMPLE) + 0.5) / _SUPERSAMPLE - 0.5
+    xs = origin[0] + sub * cell - cx
+    ys = origin[1] + sub * cell - cy
+    xx, yy = np.meshgrid(xs, ys)
+    r = np.hypot(xx, yy)
+    phi = np.arctan2(yy, xx)
+    rim = radius + sum(
+        modes[k, 0] * np.cos((k + 2) * phi) + modes[k, 1] * np.sin((k + 2) * phi) for k in range(3)
+    )
+    top = height + (tilt[0] * xx + tilt[1] * yy) / radius + tilt[2] * (1 - (r / radius) ** 2)
+    fine = _profile(r * radius / rim, radius, height, edge) * (np.maximum(top, 0.0) / height)
+    h = fine.reshape(n, _SUPERSAMPLE, n, _SUPERSAMPLE).mean(axis=(1, 3))
+    relax(h, cell, wall_angle_deg, max_sweeps=200, tol=1e-7)
+    return HeightField(h, cell, origin)

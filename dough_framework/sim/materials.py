@@ -1,0 +1,138 @@
+"""Material presets of the simulated dough (``conf/material/<name>.yaml``).
+
+:class:`MaterialParams` is the structured schema the Hydra app stores as
+``material/base``; every preset YAML starts with ``defaults: [base, _self_]``. The
+physics reads only these fields, so a new material is one YAML file. ``fit`` records
+how well ``dough calibrate`` matched the real exp01 logs (it rewrites the YAML).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from omegaconf import OmegaConf
+
+from dough_framework.errors import ConfigError
+
+#: The folder of the shipped presets (``dough_framework.conf`` maps onto ``conf/``).
+MATERIAL_DIR = Path(__file__).resolve().parents[1].parent / "conf" / "material"
+
+
+@dataclass
+class MaterialFit:
+    """How a preset was calibrated: which fields were fitted to which logs, the fit
+    errors (root mean square over every roll of every fitted run) and the evaluations."""
+
+    fitted: list[str] = field(default_factory=list)
+    data: str = ""
+    iou_rmse: float | None = None
+    max_height_rmse_mm: float | None = None
+    evaluations: int = 0
+
+
+@dataclass
+class MaterialParams:
+    """What the height-field physics needs to know about one material.
+
+    Stresses are effective (rolling) values fitted to the real logs, not rheometer data.
+    """
+
+    name: str = "play_doh"
+    #: BGR albedo of the top face under the rig's light (median of the real captures).
+    color_bgr: list[float] = field(default_factory=lambda: [51.0, 79.0, 16.0])
+    #: Effective flow pressure (Pa) resisting the pin per unit contact area.
+    flow_stress_pa: float = 30.0e3
+    #: While rolling, the pin sinks at most this much per unit of travel: the dough
+    #: flows away at a finite rate, so a pin leaving the dough glides off its edge.
+    sink_slope: float = 0.1
+    #: Slopes steeper than this angle (8-neighbour pairs) flow downhill.
+    relax_angle_deg: float = 75.0
+    #: Extra step height (m) the material holds regardless of the angle (cohesion).
+    cohesion_m: float = 0.0
+    #: Fraction of the material displaced under the pin that is pushed just ahead of it.
+    bow_wave: float = 0.3
+    #: Fraction of the thickness lost in a pass that springs back when the pin lifts.
+    spring_back: float = 0.02
+    #: Material thinner than this (m) after a pass tears and pulls back (0 = never).
+    crack_thickness_m: float = 0.0
+    #: Probability that some material sticks to the pin in a pass and drops elsewhere.
+    stick_probability: float = 0.0
+    #: Fraction of the volume displaced in a pass that sticks when it does.
+    stick_fraction: float = 0.0
+    fit: MaterialFit = field(default_factory=MaterialFit)
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("flow_stress_pa", self.flow_stress_pa > 0, "> 0"),
+            ("sink_slope", self.sink_slope > 0, "> 0"),
+            ("relax_angle_deg", 0 < self.relax_angle_deg < 90, "in (0, 90)"),
+            ("cohesion_m", self.cohesion_m >= 0, ">= 0"),
+            ("bow_wave", 0 <= self.bow_wave < 1, "in [0, 1)"),
+            ("spring_back", 0 <= self.spring_back < 1, "in [0, 1)"),
+            ("crack_thickness_m", self.crack_thickness_m >= 0, ">= 0"),
+            ("stick_probability", 0 <= self.stick_probability <= 1, "in [0, 1]"),
+            ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
+        )
+        for key, ok, rule in checks:
+            if not ok:
+                raise ConfigError(
+                    f"material {self.name!r}: {key} = {getattr(self, key)!r} must be {rule}"
+                )
+        if len(self.color_bgr) != 3:
+            raise ConfigError(f"material {self.name!r}: color_bgr needs 3 values (B, G, R)")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> MaterialParams:
+        """Build from a config section (``ctx.config["material"]``); unknown keys raise."""
+        data = {k: v for k, v in dict(values).items() if k != "defaults"}
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(
+                f"material has no parameter {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        fit = data.pop("fit", None) or {}
+        fit_known = {f.name for f in dataclasses.fields(MaterialFit)}
+        if set(fit) - fit_known:
+            raise ConfigError(
+                f"material fit has no field {', '.join(sorted(set(fit) - fit_known))}; "
+                f"known: {', '.join(sorted(fit_known))}"
+            )
+        data["color_bgr"] = [float(c) for c in data.get("color_bgr", [51.0, 79.0, 16.0])]
+        hints = typing.get_type_hints(cls)
+        for key in [k for k in data if hints.get(k) is float and data[k] is not None]:
+            try:
+                data[key] = float(data[key])
+            except (TypeError, ValueError):
+                raise ConfigError(f"material {key} = {data[key]!r} is not a number") from None
+        return cls(**data, fit=MaterialFit(**dict(fit)))
+
+
+def material_names() -> list[str]:
+    """Names of the shipped presets."""
+    return sorted(p.stem for p in MATERIAL_DIR.glob("*.yaml"))
+
+
+def load_material(name: str) -> MaterialParams:
+    """Read a shipped preset by name (outside Hydra: tests, benches, calibration)."""
+    path = MATERIAL_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise ConfigError(
+            f"unknown material {name!r}; available: {', '.join(material_names()) or '(none)'}"
+        )
+    data = OmegaConf.to_container(OmegaConf.load(path), resolve=True)
+    assert isinstance(data, dict)
+    return MaterialParams.from_mapping({str(k): v for k, v in data.items()})
+
+
+def material_yaml(params: MaterialParams, header: str) -> str:
+    """The preset file for ``params``: ``header`` as comment lines, the defaults list
+    that extends ``material/base``, then every field."""
+    comments = "".join(f"# {line}\n".replace("# \n", "#\n") for line in header.splitlines())
+    body = OmegaConf.to_yaml(OmegaConf.create(dataclasses.asdict(params)))
+    return f"{comments}defaults:\n  - base\n  - _self_\n\n{body}"

@@ -1,0 +1,103 @@
+"""Force-limited pressing: where the pin settles between a compliant arm and the dough.
+
+The arm is a spring with a force cap. The controller commands the end-effector height
+``z_ee``; ``z_ee = contact_ee_z`` (0.06 m on the original rig) puts the pin bottom on
+the plate, so the commanded pin-bottom height is ``z_cmd = z_ee - contact_ee_z`` (below
+zero when the original law ``z_ee = 0.06 - 0.4 h_S`` commands the pin into the plate).
+With the pin bottom at ``z >= z_cmd`` the arm pushes down with
+
+    F_arm(z) = min(k (z - z_cmd), F_cap).
+
+The dough resists with its flow pressure on the projected contact area ``A(z)`` (the
+cells whose thickness exceeds the pin's underside), raised by the friction hill of a
+squeezed layer (plane-strain forging: mean pressure sigma (1 + l / (2 h)) for a contact
+length ``l`` on a layer of thickness ``h``):
+
+    F_dough(z) = sigma_f A(z) (1 + sqrt(2 R (d_max - z)) / (2 max(z, h_min)))
+
+where ``d_max - z`` is the deepest penetration and ``sqrt(2 R d)`` the chord of the pin
+at that depth. ``F_arm - F_dough`` grows with ``z``, so the balance is found by
+bisection; the plate (z = 0) stops the pin when even there the arm is stronger. The
+balanced force is what the simulated tactile sensor reads.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dough_framework.types import FloatArray
+
+#: Thinnest layer (m) used in the friction-hill factor (keeps it finite on the plate).
+MIN_GAP_M = 0.5e-3
+
+
+@dataclass(frozen=True)
+class ArmSpring:
+    """The arm's vertical compliance as seen by the pin."""
+
+    stiffness_n_per_m: float = 400.0
+    force_cap_n: float = 40.0
+    contact_ee_z: float = 0.06
+
+    def force(self, z: float, z_cmd: float) -> float:
+        """Downward force (N) with the pin bottom at ``z`` and commanded at ``z_cmd``."""
+        return min(self.stiffness_n_per_m * max(z - z_cmd, 0.0), self.force_cap_n)
+
+
+@dataclass(frozen=True)
+class Balance:
+    """Where the pin settled: pin-bottom height above the plate and the force (N)."""
+
+    z: float
+    force_n: float
+
+
+def dough_force(
+    depth_sorted: FloatArray, z: float, cell_area: float, flow_stress: float, radius: float
+) -> float:
+    """Resisting force (N) with the pin bottom at ``z``.
+
+    ``depth_sorted`` holds, ascending, ``h - g`` of every cell under the pin (thickness
+    minus the underside's offset above the pin bottom): a cell is in contact when its
+    value exceeds ``z``.
+    """
+    n = depth_sorted.size - int(np.searchsorted(depth_sorted, z, side="right"))
+    if n == 0:
+        return 0.0
+    chord = math.sqrt(2.0 * radius * max(float(depth_sorted[-1]) - z, 0.0))
+    return flow_stress * cell_area * n * (1.0 + chord / (2.0 * max(z, MIN_GAP_M)))
+
+
+def balance(
+    depth: FloatArray,
+    z_cmd: float,
+    arm: ArmSpring,
+    flow_stress: float,
+    cell_area: float,
+    radius: float,
+    z_floor: float = 0.0,
+    tol: float = 1e-6,
+) -> Balance:
+    """Solve ``F_arm(z) = F_dough(z)`` for the pin-bottom height
+    ``z >= max(z_cmd, z_floor, 0)`` (``z_floor``: how far the pin can have sunk yet).
+
+    ``depth`` is ``h - g`` for the cells under the pin (any order, any shape).
+    """
+    lo = max(z_cmd, z_floor, 0.0)
+    cand = np.sort(depth[depth > lo], axis=None)
+    if cand.size == 0:  # nothing reaches the commanded height
+        return Balance(lo, arm.force(lo, z_cmd) if lo > z_cmd else 0.0)
+    f_lo = dough_force(cand, lo, cell_area, flow_stress, radius)
+    if arm.force(lo, z_cmd) >= f_lo:  # the arm wins down to the plate / commanded height
+        return Balance(lo, arm.force(lo, z_cmd))
+    hi = float(cand[-1])
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if arm.force(mid, z_cmd) >= dough_force(cand, mid, cell_area, flow_stress, radius):
+            hi = mid
+        else:
+            lo = mid
+    return Balance(hi, arm.force(hi, z_cmd))
