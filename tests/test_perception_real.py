@@ -23,14 +23,20 @@ BLOBS = [f"{c}{i}" for c in ("green", "orange", "purple") for i in (1, 2, 3)]
 pytestmark = pytest.mark.skipif(not CAPTURES.is_dir(), reason="../shared reference data absent")
 
 
+def read(path: Path) -> np.ndarray:
+    image = cv2.imread(str(path))
+    assert image is not None, path
+    return np.asarray(image, dtype=np.uint8)
+
+
 def blob_frame(name: str, with_points: bool = True) -> Frame:
-    color = cv2.imread(str(CAPTURES / "dough-colors" / f"{name}.png"))
+    color = read(CAPTURES / "dough-colors" / f"{name}.png")
     points = np.load(CAPTURES / "dough-colors" / f"pc-{name}.npy") if with_points else None
     return Frame(index=1, stamp=0.0, color=color, points_camera=points)
 
 
 def target_frame(inch: int) -> Frame:
-    return Frame(index=0, stamp=0.0, color=cv2.imread(str(CAPTURES / "targets" / f"d{inch}.png")))
+    return Frame(index=0, stamp=0.0, color=read(CAPTURES / "targets" / f"d{inch}.png"))
 
 
 @pytest.fixture(scope="module")
@@ -39,9 +45,7 @@ def perception() -> Perception:
 
 
 @pytest.mark.parametrize("name", BLOBS)
-def test_each_blob_is_one_fragment_of_the_originals_size(
-    perception: Perception, name: str
-) -> None:
+def test_each_blob_is_one_fragment_of_the_originals_size(perception: Perception, name: str) -> None:
     obs = perception.observe(blob_frame(name))
     assert obs.n_fragments == 1
     area_px = int(obs.mask.sum())

@@ -15,7 +15,7 @@ from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.perception import metrics
 from dough_framework.perception.cloud import filter_cloud
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.polygons import ccw, offset_outward, rasterize
+from dough_framework.perception.polygons import ccw, offset, rasterize
 from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
 from dough_framework.perception.segmentation import Segmentation, segment
 from dough_framework.types import BoolArray, FloatArray, Frame, Metrics, Observation, Target
@@ -171,7 +171,7 @@ def _outline_px(contour: npt.NDArray[np.int32]) -> FloatArray:
     boundary-pixel centres); tiny contours become their pixels' convex hull."""
     pts = contour.astype(np.float64)
     if len(pts) >= 3:
-        return offset_outward(pts, 0.5)
+        return offset(pts, 0.5)
     corners = pts[:, None, :] + np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
     hull = cv2.convexHull(corners.reshape(-1, 2).astype(np.float32))
     return hull.reshape(-1, 2).astype(np.float64)

@@ -33,31 +33,40 @@ def ccw(poly: FloatArray) -> FloatArray:
     return poly if signed_area(poly) >= 0 else poly[::-1].copy()
 
 
-def offset_outward(poly: FloatArray, distance: float) -> FloatArray:
-    """Move every vertex ``distance`` along its outward normal (from its neighbours).
+def offset(poly: FloatArray, distance: float) -> FloatArray:
+    """The polygon grown by ``distance`` (shrunk when negative), mitred at the vertices
+    (miters limited to twice the distance at sharp turns); repeated vertices dropped.
 
     Contours traced through boundary-pixel centres lie half a pixel inside the true
-    edge; offsetting them by 0.5 px gives an outline whose area matches the pixels.
+    edge: ``offset(contour, 0.5)`` has the area of the pixels. ``fill`` uses
+    ``offset(poly, -0.5)`` so that a filled polygon has its own area in pixels.
     """
-    if len(poly) < 3:
-        return poly.astype(np.float64)
-    sign = 1.0 if signed_area(poly) >= 0 else -1.0
-    tangent = np.roll(poly, -1, axis=0) - np.roll(poly, 1, axis=0)
-    norm = np.hypot(tangent[:, 0], tangent[:, 1])
-    normal = np.zeros_like(tangent, dtype=np.float64)
-    ok = norm > 0
-    normal[ok, 0] = tangent[ok, 1] / norm[ok]
-    normal[ok, 1] = -tangent[ok, 0] / norm[ok]
-    out: FloatArray = poly + sign * distance * normal
+    pts = poly.astype(np.float64)
+    edge = np.roll(pts, -1, axis=0) - pts
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    keep = length > 0
+    if np.count_nonzero(keep) < 3:
+        return pts
+    pts, edge, length = pts[keep], edge[keep], length[keep]
+    sign = 1.0 if signed_area(pts) >= 0 else -1.0
+    n_out = sign * np.column_stack([edge[:, 1], -edge[:, 0]]) / length[:, None]
+    n_in = np.roll(n_out, 1, axis=0)  # normal of the edge arriving at each vertex
+    k = 1.0 + np.sum(n_in * n_out, axis=1)
+    out: FloatArray = pts + distance * (n_in + n_out) / np.maximum(k, 0.5)[:, None]
     return out
+
+
+def fill(shape: tuple[int, int], poly: FloatArray) -> BoolArray:
+    """Pixels (cell centres at integer coordinates) inside ``poly`` (pixel units)."""
+    grid = np.zeros(shape, dtype=np.uint8)
+    if len(poly) >= 3:
+        shift = 4
+        pts = np.rint(offset(poly, -0.5) * (1 << shift)).astype(np.int32)
+        cv2.fillPoly(grid, [pts], 1, lineType=cv2.LINE_8, shift=shift)
+    return grid.astype(bool)
 
 
 def rasterize(poly: FloatArray, origin: npt.ArrayLike, cell: float, size: int) -> BoolArray:
     """Cells of a ``size x size`` grid (cell ``(i, j)`` centred at ``origin + (j, i) *
-    cell``) whose centres lie inside ``poly``; sub-cell vertex precision."""
-    grid = np.zeros((size, size), dtype=np.uint8)
-    if len(poly) >= 3:
-        shift = 4
-        pts = (poly - np.asarray(origin, dtype=np.float64)) / cell * (1 << shift)
-        cv2.fillPoly(grid, [np.rint(pts).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=shift)
-    return grid.astype(bool)
+    cell``) whose centres lie inside ``poly``."""
+    return fill((size, size), (poly - np.asarray(origin, dtype=np.float64)) / cell)

@@ -22,7 +22,7 @@ import numpy as np
 
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.polygons import ccw, offset_outward, polygon_centroid, signed_area
+from dough_framework.perception.polygons import ccw, fill, offset, polygon_centroid, signed_area
 from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
 from dough_framework.perception.segmentation import segment
 from dough_framework.registry import Params
@@ -144,7 +144,7 @@ def _mask_outline(params: MaskTargetParams) -> FloatArray:
     if not contours:
         raise ConfigError(f"target mask {str(path)!r} has no shape (no bright pixels)")
     px = max(contours, key=cv2.contourArea).reshape(-1, 2).astype(np.float64)
-    px = offset_outward(px, 0.5)
+    px = offset(px, 0.5)
     h, w = image.shape
     scale = params.mm_per_px / 1000.0
     local = np.column_stack([(px[:, 0] - (w - 1) / 2) * scale, -(px[:, 1] - (h - 1) / 2) * scale])
@@ -303,15 +303,13 @@ def _target(
     h, w = check_frame_images(frame)
     if not np.all(np.isfinite(outline)) or not np.all(np.isfinite(outline_px)):
         raise PerceptionError(f"frame {frame.index}: the target does not lie on the plate")
-    mask = np.zeros((h, w), dtype=np.uint8)
-    shift = 4
-    cv2.fillPoly(mask, [np.rint(outline_px * (1 << shift)).astype(np.int32)], 1, shift=shift)
+    mask = fill((h, w), outline_px)
     area = abs(signed_area(outline))
     center = polygon_centroid(outline)
     info = dict(params)
     info["area_m2"] = area
     info["diameter_m"] = 2 * math.sqrt(area / math.pi)
-    return Target(name=name, outline=outline, center=center, mask_px=mask.astype(bool), params=info)
+    return Target(name=name, outline=outline, center=center, mask_px=mask, params=info)
 
 
 def find_circle(frame: Frame, rig: Rig, params: CircleTargetParams, pp: PerceptionParams) -> Target:
