@@ -1,0 +1,19 @@
+# @package _global_
+# Experiment D, shrink: disabled / Forward-Shrink / Side-Shrink on the smallest target
+# T3.5; Play-Doh, Highest-Point, end point Target; N = 3, T_max = 300 s. As in the paper,
+# the report counts a shrink-enabled run only if a shrink action was executed in it.
+#   dough run experiment=D      (9 runs)
+defaults:
+  - /hydra/paper_sweep
+  - override /target: t3_5
+  - override /material: play_doh
+  - override /start_point: highest_point
+  - override /end_point: target
+
+t_max: 300.0
+
+hydra:
+  sweeper:
+    params:
+      shrink: disabled,forward,side
+      seed: 0,1,2

@@ -1,0 +1,232 @@
+"""Progress of a Hydra sweep: runs done, running, failed, and the time left.
+
+:class:`SweepProgress` is a Hydra callback (``hydra.callbacks``; the experiment configs
+enable it). When a job ends it writes ``job_status.json`` into the job's folder and
+prints one status line; the state of a sweep is always read back from its folder, so
+the same line is available from another terminal while the sweep runs::
+
+    python -m dough_framework.sweep_progress outputs/experiments/A/<time>
+
+A job folder is one with Hydra's ``.hydra/`` inside. It is *failed* when its status
+says so or it holds ``error.txt`` (the app writes it for a run that raised), *done*
+when it has a status, else *running* (or killed). The number of jobs comes from the
+basic sweeper's grid in ``multirun.yaml``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.utils import JobReturn, JobStatus
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig, OmegaConf
+
+STATUS_FILE = "job_status.json"
+ERROR_FILE = "error.txt"
+
+
+def grid_size(params: dict[str, str], overrides: Sequence[str]) -> int | None:
+    """Number of jobs the basic sweeper makes of ``params`` plus command-line
+    ``overrides`` (later keys replace earlier ones); None if they cannot be parsed."""
+    items = [f"{k}={v}" for k, v in params.items()] + list(overrides)
+    try:
+        parsed = OverridesParser.create().parse_overrides(items)
+    except Exception:  # any grammar or sweep type the basic sweeper itself would refuse
+        return None
+    sizes: dict[str, int] = {}
+    for override in parsed:
+        key = override.get_key_element()
+        if override.is_sweep_override():
+            if not override.is_discrete_sweep():
+                return None
+            sizes[key] = len(list(override.sweep_string_iterator()))
+        else:
+            sizes[key] = 1
+    return math.prod(sizes.values())
+
+
+def sweep_grid_size(config: DictConfig) -> int | None:
+    """Jobs in the sweep described by a multirun config (None: not a basic sweep)."""
+    hydra_cfg = config.get("hydra")
+    if hydra_cfg is None or "BasicSweeper" not in str(hydra_cfg.sweeper.get("_target_", "")):
+        return None
+    params = OmegaConf.to_container(hydra_cfg.sweeper.get("params") or {}, resolve=False)
+    assert isinstance(params, dict)
+    overrides = [str(o) for o in hydra_cfg.overrides.task]
+    return grid_size({str(k): str(v) for k, v in params.items()}, overrides)
+
+
+def error_summary(text: str) -> str:
+    """The line of an error text that names the error (a traceback's last line)."""
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return lines[-1] if lines else "unknown error"
+
+
+@dataclass
+class JobState:
+    """One job folder of a sweep."""
+
+    path: Path
+    state: str  # "done" | "failed" | "running"
+    error: str | None = None
+    wall_s: float | None = None
+
+
+@dataclass
+class SweepState:
+    """What a sweep folder says about its jobs."""
+
+    path: Path
+    total: int | None
+    started: float | None  # wall-clock time of the multirun start (multirun.yaml)
+    jobs: list[JobState] = field(default_factory=list)
+
+    def count(self, state: str) -> int:
+        return sum(1 for j in self.jobs if j.state == state)
+
+    def time_left_s(self, now: float) -> float | None:
+        """Remaining wall time at the sweep's average rate so far (None: unknown)."""
+        finished = self.count("done") + self.count("failed")
+        if self.total is None or self.started is None or finished == 0:
+            return None
+        return max(now - self.started, 0.0) / finished * max(self.total - finished, 0)
+
+    def line(self, now: float | None = None) -> str:
+        """The one-line status: done / running / failed / waiting and the time left."""
+        now = time.time() if now is None else now
+        done, failed, running = self.count("done"), self.count("failed"), self.count("running")
+        total = "?" if self.total is None else str(self.total)
+        parts = [f"sweep {self.path.name}: {done + failed}/{total} finished"]
+        parts.append(f"{failed} failed")
+        parts.append(f"{running} running")
+        if self.total is not None:
+            parts.append(f"{max(self.total - done - failed - running, 0)} waiting")
+        if self.started is not None:
+            parts.append(f"{_duration(now - self.started)} elapsed")
+        left = self.time_left_s(now)
+        parts.append("time left unknown" if left is None else f"about {_duration(left)} left")
+        return ", ".join(parts)
+
+
+def _duration(seconds: float) -> str:
+    seconds = max(int(round(seconds)), 0)
+    minutes, secs = divmod(seconds, 60)
+    hours, minutes = divmod(minutes, 60)
+    if hours:
+        return f"{hours} h {minutes:02d} min"
+    return f"{minutes} min {secs:02d} s" if minutes else f"{secs} s"
+
+
+def read_job(path: Path) -> JobState:
+    """The state of one job folder (see the module docstring)."""
+    status: dict[str, Any] = {}
+    status_file = path / STATUS_FILE
+    if status_file.is_file():
+        try:
+            loaded = json.loads(status_file.read_text())
+            status = loaded if isinstance(loaded, dict) else {}
+        except (OSError, ValueError):
+            status = {}
+    error_file = path / ERROR_FILE
+    error = status.get("error")
+    if error is None and error_file.is_file():
+        error = error_summary(error_file.read_text(errors="replace"))
+    if error is not None:
+        state = "failed"
+    elif status:
+        state = "done"
+    else:
+        state = "running"
+    wall = status.get("wall_s")
+    return JobState(path, state, error, float(wall) if wall is not None else None)
+
+
+def read_sweep(path: Path) -> SweepState:
+    """Read a sweep folder (the one holding ``multirun.yaml``)."""
+    multirun = path / "multirun.yaml"
+    total = started = None
+    if multirun.is_file():
+        started = multirun.stat().st_mtime
+        try:
+            cfg = OmegaConf.load(multirun)
+            total = sweep_grid_size(cfg) if isinstance(cfg, DictConfig) else None
+        except Exception:  # a truncated or foreign multirun.yaml: counts stay unknown
+            total = None
+    jobs = sorted(p.parent for p in path.glob("**/.hydra") if p.parent != path)
+    return SweepState(path, total, started, [read_job(j) for j in jobs])
+
+
+class SweepProgress(Callback):
+    """Hydra callback: a status file per job and a status line per finished job."""
+
+    def __init__(self, stream: str = "stderr") -> None:
+        self.stream = stream
+        self._job_start: dict[str, float] = {}
+
+    def _print(self, text: str) -> None:
+        print(text, file=sys.stderr if self.stream == "stderr" else sys.stdout, flush=True)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        total = sweep_grid_size(config)
+        launcher = str(config.hydra.launcher.get("_target_", "?")).rsplit(".", 1)[-1]
+        jobs = "an unknown number of" if total is None else str(total)
+        self._print(f"sweep: {jobs} runs with {launcher} into {config.hydra.sweep.dir}")
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._job_start[str(config.hydra.runtime.output_dir)] = time.time()
+
+    def on_job_end(self, config: DictConfig, job_return: JobReturn, **kwargs: Any) -> None:
+        if config.hydra.mode is None or config.hydra.mode.name != "MULTIRUN":
+            return
+        out = Path(str(config.hydra.runtime.output_dir))
+        start = self._job_start.pop(str(out), None)
+        status: dict[str, Any] = {"wall_s": None if start is None else time.time() - start}
+        if job_return.status == JobStatus.FAILED:
+            status["error"] = error_summary(repr(job_return._return_value))
+        elif (out / ERROR_FILE).is_file():
+            status["error"] = error_summary((out / ERROR_FILE).read_text(errors="replace"))
+        else:
+            value = job_return.return_value
+            status["return_value"] = value if isinstance(value, int | float | str) else None
+        (out / STATUS_FILE).write_text(json.dumps(status, indent=1) + "\n")
+        state = read_sweep(Path(str(config.hydra.sweep.dir)))
+        self._print(state.line())
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        state = read_sweep(Path(str(config.hydra.sweep.dir)))
+        self._print(state.line())
+        for job in state.jobs:
+            if job.state == "failed":
+                self._print(f"  failed: {job.path.name}: {job.error}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m dough_framework.sweep_progress DIR [DIR ...]``: print status lines."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args:
+        print("usage: python -m dough_framework.sweep_progress SWEEP_DIR [...]", file=sys.stderr)
+        return 2
+    for arg in args:
+        path = Path(arg)
+        if not (path / "multirun.yaml").is_file():
+            print(f"{path}: no multirun.yaml; give a sweep folder", file=sys.stderr)
+            return 2
+        state = read_sweep(path)
+        print(state.line())
+        for job in state.jobs:
+            if job.state != "done":
+                detail = f": {job.error}" if job.error else ""
+                print(f"  {job.state}: {job.path.relative_to(path)}{detail}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
