@@ -5,13 +5,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-from scipy.spatial import cKDTree
-
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.geometry import polygon_area, polygon_centroid
+from dough_framework.perception.metrics import height_at
 from dough_framework.registry import Params, Register
 from dough_framework.types import Observation, StartChoice, Target
 
@@ -35,9 +33,7 @@ def make_centroid_2d(
         if len(obs.outline) < 3 or len(obs.cloud) == 0 or polygon_area(obs.outline) <= 0.0:
             return None
         xy = polygon_centroid(obs.outline)
-        k = min(params.k, len(obs.cloud))
-        _, idx = cKDTree(obs.cloud[:, :2]).query(xy, k=k)
-        z = float(np.mean(obs.cloud[np.atleast_1d(idx), 2]))
+        z = height_at(obs.cloud, xy, k=params.k)
         return StartChoice(point=(float(xy[0]), float(xy[1]), z))
 
     return start
