@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import cv2
@@ -11,9 +12,14 @@ import pytest
 from scipy.ndimage import map_coordinates
 
 from dough_framework.errors import ConfigError
+from dough_framework.perception.params import PerceptionParams
+from dough_framework.perception.pipeline import Perception
+from dough_framework.perception.rig import PinholeRig
+from dough_framework.perception.targets import CircleTargetParams, design_outline, find_circle
 from dough_framework.sim.arm import pin_pose, pose_for
 from dough_framework.sim.camera import CameraParams, RenderError, SimCamera, mount_extrinsic
 from dough_framework.sim.heightfield import HeightField
+from dough_framework.types import Frame
 
 GREEN = (48, 76, 13)  # the real Play-Doh's colour on the original rig (BGR)
 CENTRE = (0.172, 0.006)
@@ -157,8 +163,8 @@ def test_same_seed_gives_identical_frames() -> None:
     assert not np.array_equal(a[0], c[0]) and not np.array_equal(a[1], c[1])
 
 
-def test_depth_noise_matches_the_d435_model() -> None:
-    cam = camera(dropout_fraction=0.0)
+def test_depth_noise_follows_intels_d435_model() -> None:
+    cam = camera(dropout_fraction=0.0, disparity_sigma_px=0.08)  # Intel's nominal
     _, depth = cam.render(empty_field(), GREEN, None)
     values = depth[depth > 0].astype(float)
     # sigma_Z = Z^2 sigma_d / (f_d B) = 0.36 * 0.08 / (337 * 0.05) = 1.71 mm (+ quantisation)
@@ -170,7 +176,8 @@ def test_depth_noise_matches_the_d435_model() -> None:
 
 
 def test_correlated_noise_keeps_its_sigma() -> None:
-    _, depth = camera(dropout_fraction=0.0, noise_corr_px=2.0).render(empty_field(), GREEN, None)
+    cam = camera(dropout_fraction=0.0, disparity_sigma_px=0.08, noise_corr_px=2.0)
+    _, depth = cam.render(empty_field(), GREEN, None)
     assert 1.4 < depth.astype(float).std() < 2.1
 
 
@@ -266,3 +273,56 @@ def test_explicit_extrinsic_and_bad_parameters() -> None:
     bad.h[3, 3] = np.nan
     with pytest.raises(RenderError, match="finite"):
         camera().render(bad, GREEN, None)
+
+
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared/reference/robotic-dough-shaping"
+
+
+def top_noise_mm(cloud: np.ndarray) -> float:
+    """Std (mm) of a blob's top surface about a quadratic fit, within 15 mm of its
+    centre: the depth noise a cloud carries (points in any metric frame)."""
+    centre = cloud[:, :2].mean(axis=0)
+    core = cloud[np.linalg.norm(cloud[:, :2] - centre, axis=1) < 0.015]
+    x, y = core[:, 0] - centre[0], core[:, 1] - centre[1]
+    basis = np.column_stack([np.ones_like(x), x, y, x * x, y * y, x * y])
+    fit = np.linalg.lstsq(basis, core[:, 2], rcond=None)[0]
+    return float((core[:, 2] - basis @ fit).std() * 1000)
+
+
+def test_default_depth_noise_matches_the_real_captures() -> None:
+    captures = sorted((REFERENCE / "captures/dough-colors").glob("pc-*.npy"))
+    if not captures:
+        pytest.skip("reference captures not available (../shared)")
+    real = [top_noise_mm(np.load(path)) for path in captures]
+    field = empty_field()
+    xx, yy = field.xy()
+    r = np.hypot(xx - CENTRE[0], yy - CENTRE[1])
+    field.h = np.where(r < 0.028, 0.017 * np.sqrt(np.clip(1 - (r / 0.028) ** 4, 0, None)), 0.0)
+    simulated = []
+    for seed in range(3):
+        cam = camera(seed=seed, dropout_fraction=0.0)
+        _, depth = cam.render(field, GREEN, None)
+        pts = deproject(cam, depth.astype(np.float64))
+        dough = pts[(depth > 0) & (pts[..., 2] > 0.003)]
+        simulated.append(top_noise_mm(dough))
+    # the real top surfaces carry 0.35-0.51 mm: far below Intel's nominal 1.7 mm
+    assert min(real) - 0.05 < min(simulated) and max(simulated) < max(real) + 0.05
+    assert min(real) > 0.3 and max(real) < 0.6
+
+
+def test_perception_reads_simulated_frames() -> None:
+    cam = camera(seed=5)
+    target = CircleTargetParams(diameter_in=4.0)
+    field = box_field(0.016, half=0.02)
+    color, depth = cam.render(field, GREEN, design_outline(target))
+    frame = Frame(0, 0.0, color, depth, cam.intrinsics, cam.camera_to_base)
+    rig, params = PinholeRig(), PerceptionParams()
+    found = find_circle(frame, rig, target, params)
+    assert found.params["diameter_m"] == pytest.approx(4.0 * 0.0254, rel=0.03)
+    perception = Perception(rig, params)
+    obs = perception.observe(frame)
+    assert obs.n_fragments == 1
+    # the box top (16 mm up) is seen in perspective: 600 / 584 larger on the plate
+    top_area = 0.04**2 * (600 / 584) ** 2
+    assert obs.fragment_areas_m2[0] == pytest.approx(top_area, rel=0.05)
+    assert perception.evaluate(obs, found).max_height == pytest.approx(0.016, abs=0.001)

@@ -76,7 +76,7 @@ class CameraParams:
     tilt_deg: float = 0.0
     depth_fx_px: float = 337.0
     baseline_m: float = 0.05
-    disparity_sigma_px: float = 0.08
+    disparity_sigma_px: float = 0.012
     subpixel_px: float = 1.0 / 32.0
     noise_corr_px: float = 0.0
     dropout_fraction: float = 0.002
