@@ -71,9 +71,9 @@ def annotate_plan(
     img = np.ascontiguousarray(frame.color.copy())
     if target is not None:
         px = np.round(to_px(rig, target.outline, frame)).astype(np.int32)
-        cv2.polylines(img, [px], True, TARGET_BGR, 1, cv2.LINE_AA)
+        cv2.polylines(img, [px], True, TARGET_BGR, 1, cv2.LINE_8)
     if observation is not None:
-        cv2.polylines(img, dough_contours(observation), True, DOUGH_BGR, 1, cv2.LINE_AA)
+        cv2.polylines(img, dough_contours(observation), True, DOUGH_BGR, 1, cv2.LINE_8)
     lines = [f"{method}", f"iteration {record.iteration}   t = {record.time_s:.1f} s"]
     m = record.metrics
     if m is not None:

@@ -25,8 +25,8 @@ from dough_framework.types import (
     Target,
 )
 
-W, H = 64, 48
-INTRINSICS = CameraIntrinsics(W, H, 61.0, 61.0, 31.5, 23.5)
+W, H = 320, 240
+INTRINSICS = CameraIntrinsics(W, H, 305.0, 305.0, 159.5, 119.5)
 CONFIG = {
     "seed": 7,
     "t_max": 300.0,
@@ -34,6 +34,7 @@ CONFIG = {
     "start_point": {"name": "highest_point"},
     "end_point": {"name": "target"},
     "shrink": {"name": "side"},
+    "rig": {"name": "pinhole"},
 }
 
 
@@ -89,11 +90,13 @@ def target() -> Target:
     )
 
 
-def context(output_dir: Path, config: dict | None = None) -> RunContext:
+def context(
+    output_dir: Path, config: dict | None = None, pm: DoughPluginManager | None = None
+) -> RunContext:
+    """A run context for hand-driven observers (an empty plugin manager by default)."""
     cfg = dict(CONFIG if config is None else config)
-    return RunContext(
-        config=cfg, seed=int(cfg["seed"]), output_dir=output_dir, plugins=DoughPluginManager()
-    )
+    plugins = pm or DoughPluginManager()
+    return RunContext(config=cfg, seed=int(cfg["seed"]), output_dir=output_dir, plugins=plugins)
 
 
 def drive(
@@ -103,30 +106,31 @@ def drive(
     seed: int = 0,
     after: Callable[[int], None] | None = None,
 ) -> list[IterationRecord]:
-    """Call ``observer``'s hooks as the kernel would for ``n`` iterations (the last one
-    stops) and return the records; ``after(i)`` runs after each completed iteration."""
+    """Call ``observer``'s hooks through the plugin manager in the kernel's order for
+    ``n`` iterations (the last one stops); ``after(i)`` runs after each iteration."""
     rng = np.random.default_rng(seed)
+    hook = ctx.plugins.hook
+    ctx.plugins.register(observer, name="observer-under-test")
     records = []
     for i in range(n):
         f = frame(i, rng)
-        observer.dough_after_capture(frame=f, ctx=ctx)  # type: ignore[attr-defined]
+        hook.dough_after_capture(frame=f, ctx=ctx)
         if i == 0:
-            observer.dough_run_start(ctx=ctx, target=target())  # type: ignore[attr-defined]
+            hook.dough_run_start(ctx=ctx, target=target())
         obs = observation(f, rng)
         rec = record(i, f, rng)
-        observer.dough_after_evaluate(
-            observation=obs, metrics=rec.metrics, target=target(), ctx=ctx
-        )  # type: ignore[attr-defined]
+        hook.dough_after_evaluate(observation=obs, metrics=rec.metrics, target=target(), ctx=ctx)
         if i == n - 1:
             rec.stop_reason = "max rolls"
         records.append(rec)
-        observer.dough_after_plan(record=rec, ctx=ctx)  # type: ignore[attr-defined]
+        hook.dough_after_plan(record=rec, ctx=ctx)
         if rec.stop_reason is None:
             rec.roll = RollResult(True, 6.9, press_force_n=4.0 + i, pin_bottom_z=0.01)
-            observer.dough_after_roll(record=rec, result=rec.roll, ctx=ctx)  # type: ignore[attr-defined]
+            hook.dough_after_roll(record=rec, result=rec.roll, ctx=ctx)
         if after is not None:
             after(i)
-    observer.dough_run_end(ctx=ctx, records=records, stop_reason="max rolls")  # type: ignore[attr-defined]
+    hook.dough_run_end(ctx=ctx, records=records, stop_reason="max rolls")
+    ctx.plugins.unregister(observer)
     return records
 
 
