@@ -18,6 +18,7 @@ from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from dough_framework.config import RunParams
@@ -53,7 +54,7 @@ def resolved(cfg: DictConfig) -> dict[str, Any]:
 
 def search_path_overrides(pm: DoughPluginManager) -> list[str]:
     """The ``hydra.searchpath`` override for the presets that plugins ship."""
-    paths = [path for paths in pm.hook.dough_config_paths() for path in paths]
+    paths = [path for paths in pm.hook.dough_config_paths() if paths for path in paths]
     return [f"hydra.searchpath=[{','.join(paths)}]"] if paths else []
 
 
@@ -76,7 +77,7 @@ def compose_config(
 def hydra_run(cfg: DictConfig) -> float | None:
     """One run (one job of a sweep): the plugin manager is built inside the task."""
     output_dir = Path(HydraConfig.get().runtime.output_dir)
-    multirun = HydraConfig.get().mode.name == "MULTIRUN"
+    multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     try:
         result = run_episode(resolved(cfg), output_dir, build_plugin_manager())
     except DoughError as exc:

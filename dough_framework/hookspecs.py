@@ -125,7 +125,7 @@ def dough_register_observers(register: Register) -> None:
 
 
 @hookspec
-def dough_config_paths() -> list[str]:
+def dough_config_paths() -> list[str] | None:
     """Return Hydra config search paths (e.g. ``["pkg://my_plugin.conf"]``) of YAML
     presets a plugin ships (a ``material/`` or ``experiment/`` file, say).
 

@@ -10,6 +10,7 @@ does not exist, is reported by name as a warning and left out; the rest keeps wo
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.util
 import os
@@ -127,7 +128,7 @@ class DoughPluginManager(pluggy.PluginManager):
     def load_builtins(self) -> None:
         dist = ("dough-framework", _version("dough-framework"))
         for module in DEFAULT_PLUGINS:
-            self._try_add(lambda m=module: importlib.import_module(m), module, dist)  # type: ignore[misc]
+            self._try_add(functools.partial(importlib.import_module, module), module, dist)
 
     def load_entry_points(self) -> None:
         allow = os.environ.get(ENV_ALLOW)
@@ -144,7 +145,7 @@ class DoughPluginManager(pluggy.PluginManager):
             return
         for path in sorted(folder.glob("*.py")):
             name = f"local:{path.stem}"
-            self._try_add(lambda p=path: _import_file(p), name, (str(folder), "local"))  # type: ignore[misc]
+            self._try_add(functools.partial(_import_file, path), name, (str(folder), "local"))
 
     def check(self) -> None:
         """Report hook implementations that match no hookspec (misspelled hooks)."""
@@ -177,6 +178,10 @@ def _version(dist: str) -> str:
         return "0+unknown"
 
 
+def _same(plugin: object) -> object:
+    return plugin
+
+
 def _import_file(path: Path) -> ModuleType:
     spec = importlib.util.spec_from_file_location(f"dough_local_plugin_{path.stem}", path)
     if spec is None or spec.loader is None:
@@ -201,10 +206,7 @@ def build_plugin_manager(
     if folder is not None:
         pm.load_folder(folder)
     for i, plugin in enumerate(extra):
-        pm._try_add(
-            lambda p=plugin: p,
-            f"extra:{i}:{getattr(plugin, '__name__', type(plugin).__name__)}",
-            ("test", "0"),
-        )  # type: ignore[misc]
+        label = getattr(plugin, "__name__", type(plugin).__name__)
+        pm._try_add(functools.partial(_same, plugin), f"extra:{i}:{label}", ("extra", "0"))
     pm.check()
     return pm
