@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from dough_framework.errors import PerceptionError
+from dough_framework.geometry import polygon_signed_area
 from dough_framework.perception.metrics import (
     chamfer,
     disc_points,
@@ -17,7 +18,7 @@ from dough_framework.perception.metrics import (
     iou_outlines,
     max_height,
 )
-from dough_framework.perception.polygons import ccw, fill, offset, rasterize, signed_area
+from dough_framework.perception.polygons import ccw, fill, offset, rasterize
 from dough_framework.perception.targets import ellipse_polygon
 
 C = np.array([0.17, 0.0])
@@ -77,13 +78,13 @@ def test_offset_contour_matches_the_pixel_count() -> None:
     cv2.circle(mask, (100, 100), 40, 1, -1)
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     pts = contours[0].reshape(-1, 2).astype(float)
-    assert abs(signed_area(pts)) < mask.sum() * 0.98  # pixel centres: half a pixel inside
-    assert abs(signed_area(offset(pts, 0.5))) == pytest.approx(mask.sum(), rel=0.01)
+    assert abs(polygon_signed_area(pts)) < mask.sum() * 0.98  # pixel centres: half a pixel inside
+    assert abs(polygon_signed_area(offset(pts, 0.5))) == pytest.approx(mask.sum(), rel=0.01)
 
 
 def test_ccw_orders_counter_clockwise() -> None:
     p = circle(0.03)
-    assert signed_area(ccw(p[::-1])) > 0 and np.array_equal(ccw(p), p)
+    assert polygon_signed_area(ccw(p[::-1])) > 0 and np.array_equal(ccw(p), p)
 
 
 def test_chamfer_is_zero_for_the_disc_itself_and_grows_with_distance() -> None:

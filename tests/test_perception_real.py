@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from dough_framework.errors import PerceptionError
+from dough_framework.geometry import polygon_centroid
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
-from dough_framework.perception.polygons import polygon_centroid
 from dough_framework.perception.rig import AffineRig, PinholeRig
 from dough_framework.perception.targets import CircleTargetParams, find_circle
 from dough_framework.types import Frame

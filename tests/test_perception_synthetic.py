@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
+from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
-from dough_framework.perception.polygons import polygon_centroid, signed_area
 from dough_framework.perception.rig import PinholeRig
 from dough_framework.perception.synthetic import Blob, Scene, render
 from dough_framework.perception.targets import (
@@ -60,9 +60,11 @@ def test_pinhole_pipeline_matches_the_ground_truth(perception: Perception) -> No
     assert float(target.params["diameter_m"]) == pytest.approx(4 * INCH, rel=0.02)  # type: ignore[arg-type]
     obs = perception.observe(frame)
     assert obs.n_fragments == 1
-    assert signed_area(obs.outline) > 0  # counter-clockwise in the base frame
+    assert polygon_signed_area(obs.outline) > 0  # counter-clockwise in the base frame
     assert obs.fragment_areas_m2[0] == pytest.approx(seen_area(0.028, 0.018), rel=0.03)
-    assert abs(signed_area(obs.outline)) == pytest.approx(obs.fragment_areas_m2[0], rel=0.03)
+    assert abs(polygon_signed_area(obs.outline)) == pytest.approx(
+        obs.fragment_areas_m2[0], rel=0.03
+    )
     assert np.hypot(*(polygon_centroid(obs.outline) - CENTER)) < 0.001
     metrics = perception.evaluate(obs, target)
     assert metrics.max_height == pytest.approx(0.018, abs=0.0015)
@@ -122,7 +124,7 @@ def test_designed_targets_do_not_need_detection(perception: Perception) -> None:
     for inch in (3.5, 4.0, 4.5):
         params = CircleTargetParams(diameter_in=inch, detect=False)
         target = find_circle(frame, perception.rig, params, perception.params)
-        assert abs(signed_area(target.outline)) == pytest.approx(
+        assert abs(polygon_signed_area(target.outline)) == pytest.approx(
             math.pi * (inch * INCH / 2) ** 2, rel=0.002
         )
         assert target.mask_px is not None
@@ -138,7 +140,9 @@ def test_ellipse_is_fitted_to_its_printed_outline(perception: Perception) -> Non
     px = perception.rig.plate_to_pixel(outline, frame)
     cv2.polylines(frame.color, [np.rint(px).astype(np.int32)], True, (35, 35, 38), 1)
     found = find_ellipse(frame, perception.rig, params, perception.params)
-    assert abs(signed_area(found.outline)) == pytest.approx(abs(signed_area(outline)), rel=0.04)
+    assert abs(polygon_signed_area(found.outline)) == pytest.approx(
+        abs(polygon_signed_area(outline)), rel=0.04
+    )
     assert np.hypot(*(found.center - CENTER)) < 0.001
     axes = sorted(float(a) for a in found.params["axes_px"])  # type: ignore[union-attr]
     assert axes[1] / axes[0] == pytest.approx(4.5 / 3.0, rel=0.04)
@@ -151,7 +155,7 @@ def test_mask_image_target_is_placed_by_config(perception: Perception, tmp_path:
     cv2.imwrite(str(path), image)
     params = MaskTargetParams(path=str(path), mm_per_px=0.5, center_m=[0.18, 0.0])
     outline = design_outline(params)
-    assert signed_area(outline) == pytest.approx(0.100 * 0.040, rel=0.01)
+    assert polygon_signed_area(outline) == pytest.approx(0.100 * 0.040, rel=0.01)
     assert np.ptp(outline[:, 0]) == pytest.approx(0.100, abs=0.001)  # columns along +x
     target = find_mask(render(Scene()), perception.rig, outline, params)
     assert np.allclose(target.center, [0.18, 0.0], atol=0.001)

@@ -20,10 +20,10 @@ import yaml
 
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, DoughError, PerceptionError
+from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.metrics import height_at
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
-from dough_framework.perception.polygons import polygon_centroid, signed_area
 from dough_framework.plugin_manager import build_plugin_manager
 from dough_framework.types import Frame, Metrics, Observation, Target
 
@@ -137,7 +137,7 @@ def _finite(x: float) -> float | None:
 def _report(
     args: argparse.Namespace, rig: str, target: Target, obs: Observation, m: Metrics
 ) -> dict[str, Any]:
-    area_t = abs(signed_area(target.outline))
+    area_t = abs(polygon_signed_area(target.outline))
     report: dict[str, Any] = {
         "image": args.image,
         "rig": rig,

@@ -1,4 +1,5 @@
-"""Small polygon helpers for perception (outlines as ``(N, 2)`` float arrays)."""
+"""Polygon helpers for perception: orientation, mitred offsets, unbiased rasterisation
+(outlines as ``(N, 2)`` float arrays; areas and centroids: ``dough_framework.geometry``)."""
 
 from __future__ import annotations
 
@@ -6,31 +7,13 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from dough_framework.geometry import polygon_signed_area
 from dough_framework.types import BoolArray, FloatArray
-
-
-def signed_area(poly: FloatArray) -> float:
-    """Shoelace area; positive for counter-clockwise vertices (x right, y up)."""
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
-
-
-def polygon_centroid(poly: FloatArray) -> FloatArray:
-    """Area centroid of a simple polygon (vertex mean when its area is zero)."""
-    x, y = poly[:, 0], poly[:, 1]
-    cross = x * np.roll(y, -1) - np.roll(x, -1) * y
-    a = cross.sum() / 2
-    if abs(a) < 1e-300:
-        out: FloatArray = poly.mean(axis=0)
-        return out
-    cx = np.sum((x + np.roll(x, -1)) * cross) / (6 * a)
-    cy = np.sum((y + np.roll(y, -1)) * cross) / (6 * a)
-    return np.array([cx, cy])
 
 
 def ccw(poly: FloatArray) -> FloatArray:
     """The polygon with counter-clockwise vertex order."""
-    return poly if signed_area(poly) >= 0 else poly[::-1].copy()
+    return poly if polygon_signed_area(poly) >= 0 else poly[::-1].copy()
 
 
 def offset(poly: FloatArray, distance: float) -> FloatArray:
@@ -48,7 +31,7 @@ def offset(poly: FloatArray, distance: float) -> FloatArray:
     if np.count_nonzero(keep) < 3:
         return pts
     pts, edge, length = pts[keep], edge[keep], length[keep]
-    sign = 1.0 if signed_area(pts) >= 0 else -1.0
+    sign = 1.0 if polygon_signed_area(pts) >= 0 else -1.0
     n_out = sign * np.column_stack([edge[:, 1], -edge[:, 0]]) / length[:, None]
     n_in = np.roll(n_out, 1, axis=0)  # normal of the edge arriving at each vertex
     k = 1.0 + np.sum(n_in * n_out, axis=1)

@@ -97,9 +97,8 @@ def as_transform(values: npt.ArrayLike, what: str) -> FloatArray:
         raise ConfigError(f"{what} must be 16 finite numbers (a 4x4 matrix, row-major)")
     m = m.reshape(4, 4)
     rot = m[:3, :3]
-    if not np.allclose(m[3], [0.0, 0.0, 0.0, 1.0]) or not np.allclose(
-        rot @ rot.T, np.eye(3), atol=1e-3
-    ):
+    bottom_ok = np.abs(m[3] - [0.0, 0.0, 0.0, 1.0]).max() < 1e-9
+    if not bottom_ok or np.abs(rot @ rot.T - np.eye(3)).max() > 1e-3:
         raise ConfigError(f"{what} is not a rigid transform (rotation block not orthonormal)")
     return m
 
@@ -200,11 +199,17 @@ class CameraRig:
 def _deproject(frame: Frame, cam: Camera, pixels: BoolArray | None) -> FloatArray:
     """Camera-frame points of every valid depth pixel (within ``pixels``)."""
     assert frame.depth is not None
-    valid = frame.depth > 0
-    if pixels is not None:
-        valid &= pixels
+    depth = frame.depth
+    x0 = y0 = 0
+    if pixels is not None:  # work in the bounding box of the selected pixels
+        x0, y0, w, h = cv2.boundingRect(pixels.astype(np.uint8))
+        depth = depth[y0 : y0 + h, x0 : x0 + w]
+        valid = (depth > 0) & pixels[y0 : y0 + h, x0 : x0 + w]
+    else:
+        valid = depth > 0
     v, u = np.nonzero(valid)
-    z = frame.depth[v, u].astype(np.float64) * cam.depth_scale
+    z = depth[v, u].astype(np.float64) * cam.depth_scale
+    u, v = u + x0, v + y0
     x = (u - cam.cx) * z / cam.fx
     y = (v - cam.cy) * z / cam.fy
     return np.stack([x, y, z], axis=1)

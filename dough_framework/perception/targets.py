@@ -21,8 +21,9 @@ import cv2
 import numpy as np
 
 from dough_framework.errors import ConfigError, PerceptionError
+from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.polygons import ccw, fill, offset, polygon_centroid, signed_area
+from dough_framework.perception.polygons import ccw, fill, offset
 from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
 from dough_framework.perception.segmentation import segment
 from dough_framework.registry import Params
@@ -125,7 +126,9 @@ def design_outline(params: TargetParams) -> FloatArray:
             raise ConfigError(f"ellipse axes_in must be two positive numbers, got {params.axes_in}")
         a, b = (x * INCH / 2 for x in params.axes_in)
         return ellipse_polygon(_center(params.center_m), (a, b), math.radians(params.angle_deg))
-    return _mask_outline(params)
+    if isinstance(params, MaskTargetParams):
+        return _mask_outline(params)
+    raise TypeError(f"no designed outline for target params {type(params).__name__}")
 
 
 def _mask_outline(params: MaskTargetParams) -> FloatArray:
@@ -304,7 +307,7 @@ def _target(
     if not np.all(np.isfinite(outline)) or not np.all(np.isfinite(outline_px)):
         raise PerceptionError(f"frame {frame.index}: the target does not lie on the plate")
     mask = fill((h, w), outline_px)
-    area = abs(signed_area(outline))
+    area = abs(polygon_signed_area(outline))
     center = polygon_centroid(outline)
     info = dict(params)
     info["area_m2"] = area
