@@ -10,7 +10,7 @@ defaults:
   - target: t4_0
   - rig: pinhole
   - material: play_doh
-  - observers: [progress]
+  - observers: [progress, recorder, report]
   - _self_
 
 hydra:

@@ -16,7 +16,7 @@ from dough_framework.kernel import RunResult, run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.types import Frame, IterationRecord, Observation, RollResult, Stroke
 
-SMALL = ["observers=[]", "sensor.width=320", "sensor.height=240"]
+SMALL = ["observers=[]"]
 
 
 def _pm(*extra: object) -> DoughPluginManager:
