@@ -12,4 +12,4 @@ rm -rf "$out"
 echo
 cat "$out/report/report.md"
 echo
-echo "plot: $out/report.png   planned-roll frames: $out/frames/   recording: $out/run.mcap"
+echo "plot: $out/report.png   planned-roll frames: $out/planned/   recording: $out/recording.mcap"
