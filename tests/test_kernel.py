@@ -158,3 +158,26 @@ def test_unknown_plugin_in_a_config_names_the_choices(tmp_path: Path) -> None:
     config["start_point"] = {"name": "nowhere"}
     with pytest.raises(ConfigError, match="available: .*highest_point"):
         run_episode(config, tmp_path, pm)
+
+
+@pytest.mark.parametrize("shrink", ["disabled", "forward", "side"])
+@pytest.mark.parametrize("end_point", ["target", "current"])
+@pytest.mark.parametrize("start_point", ["centroid_2d", "centroid_3d", "highest_point", "dcd"])
+def test_every_policy_combination_runs(
+    tmp_path: Path, start_point: str, end_point: str, shrink: str
+) -> None:
+    result = _run(
+        tmp_path,
+        [
+            "max_rolls=2",
+            "target=t3_5",
+            f"start_point={start_point}",
+            f"end_point={end_point}",
+            f"shrink={shrink}",
+        ],
+    )
+    assert result.stop_reason in {"max rolls", "no plan: the dough covers the target"}
+    for record in result.records:
+        assert record.metrics is not None and 0.0 <= record.metrics.iou <= 1.0
+        if record.plan is not None:
+            assert record.plan.stroke.kind in {"roll", "shrink_forward", "shrink_side"}
