@@ -26,7 +26,7 @@ from dough_framework.types import (
 TARGET_BGR = (200, 80, 0)
 DOUGH_BGR = (0, 170, 0)
 STROKE_BGR = (0, 0, 230)
-TEXT_BGR = (20, 20, 20)
+TEXT_BGR = (255, 255, 255)
 
 
 def run_rig(ctx: RunContext) -> Rig:
@@ -90,12 +90,11 @@ def annotate_plan(
         )
     if record.stop_reason:
         lines.append(f"stop: {record.stop_reason}")
-    scale = max(0.35, img.shape[1] / 1400)
-    step = int(round(28 * scale)) + 4
+    scale = max(0.35, img.shape[1] / 1600)
+    step = int(round(30 * scale)) + 3
+    banner = img[: step * len(lines) + step // 2]
+    banner[:] = (banner * 0.35).astype(np.uint8)  # darken the top for legible text
     for i, text in enumerate(lines):
-        org = (6, step * (i + 1))
-        cv2.putText(
-            img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 3, cv2.LINE_AA
-        )
+        org = (5, step * (i + 1))
         cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, TEXT_BGR, 1, cv2.LINE_AA)
     return img

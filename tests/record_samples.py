@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.records import Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 
@@ -140,12 +140,14 @@ def rewrite(
     keep: Callable[[str, int], bool] = lambda topic, n: True,
     metadata: dict[str, str] | None = None,
     profile: str | None = None,
+    edit: Callable[[str, int, bytes], bytes] = lambda topic, n, data: data,
 ) -> None:
-    """Copy a recording message by message; drop the ``n``-th message of a topic where
-    ``keep(topic, n)`` is False, replace the metadata and the header profile if given."""
+    """Copy a recording message by message: drop the ``n``-th message of a topic where
+    ``keep(topic, n)`` is False, pass each message's data through ``edit``, replace the
+    metadata and the header profile if given."""
     with open(src, "rb") as f:
         records = list(StreamReader(f).records)
-    header = next(r for r in records if type(r).__name__ == "Header")
+    header = next(r for r in records if isinstance(r, Header))
     with open(dst, "wb") as out:
         w = Writer(out)
         w.start(profile=header.profile if profile is None else profile, library=header.library)
@@ -165,5 +167,6 @@ def rewrite(
                 n = counts.get(topic, 0)
                 counts[topic] = n + 1
                 if keep(topic, n):
-                    w.add_message(cid, r.log_time, r.data, r.publish_time, r.sequence)
+                    data = edit(topic, n, r.data)
+                    w.add_message(cid, r.log_time, data, r.publish_time, r.sequence)
         w.finish()
