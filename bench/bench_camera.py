@@ -47,14 +47,19 @@ def start_blob(cell: float, size: float = 0.26) -> HeightField:
     return field
 
 
-def time_frames(cam: SimCamera, args: tuple[object, ...], repeats: int) -> list[float]:
+def time_frames(
+    cam: SimCamera, args: tuple[object, ...], repeats: int
+) -> tuple[list[float], list[float]]:
+    """Wall-clock and CPU milliseconds of each frame (CPU time is the steadier number
+    on a shared machine)."""
     cam.render(*args)  # type: ignore[arg-type]  # warm the outline cache
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cam.render(*args)  # type: ignore[arg-type]
-        times.append((time.perf_counter() - t0) * 1e3)
-    return times
+        wall.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.process_time() - c0) * 1e3)
+    return wall, cpu
 
 
 def main() -> None:
@@ -71,12 +76,12 @@ def main() -> None:
         ("noise off", CameraParams(enable_noise=False), start_blob(0.001), pin),
         ("empty plate", CameraParams(), HeightField(np.zeros((260, 260)), 0.001, (0, 0)), None),
     ]
-    print(f"{'case':34s} {'median ms':>10s} {'p90 ms':>8s}")
+    print(f"{'case':34s} {'median ms':>10s} {'p90 ms':>8s} {'CPU ms':>8s}")
     for label, params, field, pin_here in cases:
         cam = SimCamera(params, np.random.default_rng(0))
-        times = time_frames(cam, (field, GREEN, outline, pin_here), repeats)
-        p90 = float(np.percentile(times, 90))
-        print(f"{label:34s} {statistics.median(times):10.2f} {p90:8.2f}")
+        wall, cpu = time_frames(cam, (field, GREEN, outline, pin_here), repeats)
+        p90 = float(np.percentile(wall, 90))
+        print(f"{label:34s} {statistics.median(wall):10.2f} {p90:8.2f} {statistics.mean(cpu):8.2f}")
 
     cam = SimCamera(CameraParams(), np.random.default_rng(0))
     field = start_blob(0.001)

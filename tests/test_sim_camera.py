@@ -153,6 +153,29 @@ def test_shading_darkens_slopes_away_from_the_light() -> None:
     assert lit > dark + 20
 
 
+def gray_at(cam: SimCamera, gray: np.ndarray, y: float) -> float:
+    """Grey level of the plate point (CENTRE x, y) in an image of ``cam``."""
+    u, v, _ = cam.project(np.array([[CENTRE[0], y, 0.0]]))[0]
+    return float(gray[round(v), round(u)])
+
+
+def test_dough_casts_a_soft_shadow_away_from_the_light() -> None:
+    field = box_field(0.018)
+    sheet = float(np.mean(CameraParams().sheet_bgr))
+    for shadows in (True, False):
+        cam = camera(enable_noise=False, light_dir=[0.0, -0.5, 1.0], cast_shadows=shadows)
+        gray = cam.render(field, GREEN, None)[0].astype(float).mean(axis=2)
+        behind = gray_at(cam, gray, CENTRE[1] + 0.0225)  # 2.5 mm past the +y wall
+        lit_side = gray_at(cam, gray, CENTRE[1] - 0.0225)  # the light comes from -y
+        assert lit_side == pytest.approx(sheet, abs=1.0)
+        if shadows:
+            assert behind < 0.85 * sheet
+            near = gray_at(cam, gray, CENTRE[1] + 0.0215)
+            assert near < gray_at(cam, gray, CENTRE[1] + 0.0275) < sheet - 1  # soft edge
+        else:  # only the ground cell at the wall is tilted (height-field normals)
+            assert behind == pytest.approx(sheet, abs=3.0)
+
+
 def test_same_seed_gives_identical_frames() -> None:
     field, outline = dome_field(), circle(0.0508)
     pin = pin_pose(pose_for(0.057, 0.0, 0.158, 0.0))

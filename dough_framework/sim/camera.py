@@ -34,6 +34,10 @@ Float32Array = npt.NDArray[np.float32]
 _NOMINAL = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
+#: March step toward the light for cast shadows (soft shadows need no finer).
+_SHADOW_STEP_M = 0.001
+
+
 class RenderError(DoughError):
     """The simulated camera was given something it cannot draw."""
 
@@ -49,7 +53,8 @@ class CameraParams:
     matrix is roll -5.1 deg, tilt 1.9 deg (the notes' "95 deg roll" counts from a
     camera with u along base -x).
 
-    Depth artefacts (D435, Intel's model): disparity noise ``disparity_sigma_px`` and
+    Depth artefacts (D435, Intel's model): disparity noise ``disparity_sigma_px`` (the
+    default 0.012 px matches the original rig's captures; Intel's nominal is 0.08) and
     quantisation ``subpixel_px`` on the depth imager (focal ``depth_fx_px`` at 640 px
     wide, scaled with ``width``; ``baseline_m``), optionally correlated over
     ``noise_corr_px`` depth pixels; blob dropouts (``dropout_fraction`` of the pixels,
@@ -60,7 +65,8 @@ class CameraParams:
     Colour: ``sheet_bgr`` and the material albedo are the colours of a flat surface
     under the light (``light_dir`` points toward it, ``ambient`` share); the printed
     outline is ``outline_width_m`` wide in ``outline_bgr``; ``blur_sigma_px`` lens blur;
-    ``color_sigma`` Gaussian sensor noise (grey levels).
+    ``color_sigma`` Gaussian sensor noise (grey levels). Raised dough casts soft shadows
+    (``cast_shadows``) from a light ``light_size_deg`` across.
     """
 
     width: int = 640
@@ -86,13 +92,15 @@ class CameraParams:
     stereo_shadow: bool = True
     color_sigma: float = 1.0
     blur_sigma_px: float = 0.5
-    light_dir: list[float] = field(default_factory=lambda: [0.3, -0.2, 1.0])
-    ambient: float = 0.4
+    light_dir: list[float] = field(default_factory=lambda: [0.1, -0.5, 1.0])
+    ambient: float = 0.7
     sheet_bgr: list[float] = field(default_factory=lambda: [170.0, 174.0, 180.0])
     outline_bgr: list[float] = field(default_factory=lambda: [25.0, 25.0, 25.0])
     outline_width_m: float = 0.001
     pin_bgr: list[float] = field(default_factory=lambda: [150.0, 152.0, 158.0])
     opaque_m: float = 0.0005
+    cast_shadows: bool = True
+    light_size_deg: float = 20.0
     enable_noise: bool = True
 
 
@@ -270,11 +278,12 @@ class SimCamera:
         if rows.size == 0:
             return None
         ny, nx = field.shape
-        i0, i1 = max(int(rows.min()) - 1, 0), min(int(rows.max()) + 2, ny)
-        j0, j1 = max(int(cols.min()) - 1, 0), min(int(cols.max()) + 2, nx)
-        sub = np.ascontiguousarray(field.h[i0:i1, j0:j1], dtype=F32)
-        top = float(sub.max())
         cell, (ox, oy) = field.cell, field.origin
+        top = float(field.h[rows, cols].max())
+        pad = 2 + math.ceil(self._shadow_length(top) / cell)  # open ground around it
+        i0, i1 = max(int(rows.min()) - pad, 0), min(int(rows.max()) + pad + 1, ny)
+        j0, j1 = max(int(cols.min()) - pad, 0), min(int(cols.max()) + pad + 1, nx)
+        sub = np.ascontiguousarray(field.h[i0:i1, j0:j1], dtype=F32)
         x0, x1 = ox + (j0 - 0.5) * cell, ox + (j1 - 0.5) * cell
         y0, y1 = oy + (i0 - 0.5) * cell, oy + (i1 - 0.5) * cell
         corners = np.array([[x, y, z] for x in (x0, x1) for y in (y0, y1) for z in (0.0, top)])
@@ -290,14 +299,23 @@ class SimCamera:
         z = _first_hit(sub, gx0, gy0, kx, ky, top)
         depth[win] = self._plate_depth[win] + z * self._depth_per_z[win]
 
-        shade = self._shade_grid(sub, cell)
+        shade = self._shade_grid(sub, cell, top)
         mx, my = gx0 + z * kx, gy0 + z * ky
-        lit = cv2.remap(shade, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        lit = cv2.remap(
+            shade, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=1.0
+        )
         alpha = np.clip(z / F32(self.params.opaque_m), 0.0, 1.0)[..., None]
-        dough = albedo.astype(F32) * lit[..., None]
-        mixed = color[win].astype(F32) * (1.0 - alpha) + dough * alpha
-        color[win] = np.clip(np.rint(mixed), 0, 255).astype(np.uint8)
+        surface = color[win].astype(F32) * (1.0 - alpha) + albedo.astype(F32) * alpha
+        color[win] = np.clip(np.rint(surface * lit[..., None]), 0, 255).astype(np.uint8)
         return box
+
+    def _shadow_length(self, rise: float) -> float:
+        """How far (m) a shadow reaches from an object ``rise`` high (0 without shadows)."""
+        lx, ly, lz = self._light
+        lowest = math.atan2(lz, math.hypot(lx, ly)) - math.radians(self.params.light_size_deg) / 2
+        if not self.params.cast_shadows or lowest >= math.pi / 2 - 1e-6:
+            return 0.0
+        return rise / math.tan(max(lowest, math.radians(5.0)))
 
     def _artefact_margin(self, rise: float) -> int:
         """Pixels around a raised object that the stereo shadow and flying pixels reach."""
@@ -306,14 +324,41 @@ class SimCamera:
         near = max(plate - rise, 1e-3)
         return 3 + math.ceil(p.fx * p.baseline_m * (1.0 / near - 1.0 / plate))
 
-    def _shade_grid(self, h: Float32Array, cell: float) -> Float32Array:
-        """Lambertian shading of the height-field normals, 1 on flat ground."""
+    def _shade_grid(self, h: Float32Array, cell: float, top: float) -> Float32Array:
+        """Lambertian shading of the height-field normals with cast shadows, 1 on flat
+        open ground."""
         gy, gx = np.gradient(h, cell)
         lx, ly, lz = self._light
         cosine = (lz - gx * lx - gy * ly) / np.sqrt(1.0 + gx * gx + gy * gy)
+        direct = np.maximum(cosine, 0.0) * self._light_visible(h, cell, top)
         a = self.params.ambient
-        shade = (a + (1.0 - a) * np.maximum(cosine, 0.0)) / self._flat_shade
+        shade = (a + (1.0 - a) * direct) / self._flat_shade
         return shade.astype(F32)
+
+    def _light_visible(self, h: Float32Array, cell: float, top: float) -> Float32Array:
+        """Share of the light (a disc ``light_size_deg`` across) each cell sees: march
+        toward the light for the steepest rise of the surface, the horizon, and
+        compare its elevation with the light's."""
+        reach = self._shadow_length(top)
+        steps = math.ceil(reach / max(cell, _SHADOW_STEP_M))
+        if steps == 0:
+            return np.ones_like(h)
+        lx, ly, lz = self._light
+        horizontal = math.hypot(lx, ly)
+        size = (h.shape[1], h.shape[0])
+        flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        horizon = np.zeros(h.shape, F32)  # tangent of the horizon's elevation
+        for k in range(1, steps + 1):
+            s = reach * k / steps
+            shift = np.array(
+                [[1, 0, lx / horizontal * s / cell], [0, 1, ly / horizontal * s / cell]]
+            )
+            ahead = cv2.warpAffine(h, shift, size, flags=flags, borderMode=cv2.BORDER_CONSTANT)
+            np.maximum(horizon, (ahead - h) / F32(s), out=horizon)
+        elevation = math.atan2(lz, horizontal)
+        size_rad = max(math.radians(self.params.light_size_deg), 1e-6)
+        share = (elevation - np.arctan(horizon)) / F32(size_rad) + F32(0.5)
+        return np.clip(share, 0.0, 1.0).astype(F32)
 
     def _draw_pin(
         self, pin: PinPose, depth: Float32Array, color: UInt8Array
