@@ -370,9 +370,9 @@ class SimCamera:
             raise RenderError("pin centre and axis must be 3-vectors, the axis non-zero")
         axis = axis / np.linalg.norm(axis)
         radius, half = pin.radius, 0.5 * pin.length
-        ends = [centre - half * axis, centre + half * axis]
+        extent = half * np.abs(axis) + radius * np.sqrt(np.maximum(1.0 - axis * axis, 0.0))
         corners = np.array(
-            [e + radius * (2.0 * np.array(s) - 1.0) for e in ends for s in np.ndindex(2, 2, 2)]
+            [centre + extent * (2.0 * np.array(s) - 1.0) for s in np.ndindex(2, 2, 2)]
         )
         box = self._pixel_box(corners, margin=self._artefact_margin(float(corners[:, 2].max())))
         if box is None:
