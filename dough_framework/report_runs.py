@@ -164,9 +164,7 @@ def target_from_radius(radius_px: float | None) -> str:
     round it (1 px = 1 mm at the plate): nearest of T3.5/T4.0/T4.5 within 0.3 inch."""
     if radius_px is None or not math.isfinite(radius_px):
         return "unknown"
-    inches = 2.0 * radius_px / 25.4
-    name, size = min(TARGET_INCHES.items(), key=lambda kv: abs(kv[1] - inches))
-    return name if abs(size - inches) <= 0.3 else f"d{inches:.1f}in"
+    return target_from_inches(2.0 * radius_px / 25.4)
 
 
 def _condition_from_log(log: RunLog) -> Condition:
@@ -179,15 +177,26 @@ def _condition_from_log(log: RunLog) -> Condition:
     )
 
 
-def _section_name(config: dict[str, Any], key: str) -> str:
-    section = config.get(key)
-    if isinstance(section, dict) and section.get("name"):
-        return str(section["name"])
-    return "unknown"
+def target_from_inches(inches: float) -> str:
+    """Paper target name of a circle diameter: nearest of T3.5/T4.0/T4.5 within 0.3 in."""
+    name, size = min(TARGET_INCHES.items(), key=lambda kv: abs(kv[1] - inches))
+    return name if abs(size - inches) <= 0.3 else f"d{inches:.1f}in"
 
 
-def _condition_from_config(config: dict[str, Any]) -> Condition:
-    return Condition(*(_section_name(config, f) for f in FACTORS))
+def _condition_from_config(config: dict[str, Any], choices: dict[str, str]) -> Condition:
+    """The factors as chosen on Hydra's command line / defaults (``choices``), else the
+    plugin names in the resolved config (a target circle by its diameter)."""
+    values = []
+    for factor in FACTORS:
+        section = config.get(factor)
+        name = section.get("name") if isinstance(section, dict) else None
+        if factor in choices:
+            values.append(choices[factor])
+        elif factor == "target" and isinstance(section, dict) and "diameter_in" in section:
+            values.append(target_from_inches(float(section["diameter_in"])))
+        else:
+            values.append(str(name) if name else "unknown")
+    return Condition(*values)
 
 
 def _variant(overrides: list[str]) -> str:
@@ -195,7 +204,7 @@ def _variant(overrides: list[str]) -> str:
     kept = []
     for item in overrides:
         key = item.lstrip("+~").split("=", 1)[0]
-        if key.split(".", 1)[0] not in _NOT_VARIANT and not key.startswith("hydra"):
+        if key not in _NOT_VARIANT and not key.startswith("hydra"):
             kept.append(item)
     return ",".join(sorted(kept))
 
@@ -204,12 +213,12 @@ def _load_yaml(path: Path) -> Any:
     return OmegaConf.to_container(OmegaConf.load(path), resolve=False)
 
 
-def _hydra_info(folder: Path) -> tuple[dict[str, Any] | None, list[str], str | None]:
-    """Resolved config, task overrides and experiment choice of a Hydra job folder."""
+def _hydra_info(folder: Path) -> tuple[dict[str, Any] | None, list[str], dict[str, str]]:
+    """Resolved config, task overrides and config-group choices of a Hydra job folder."""
     hydra_dir = folder / ".hydra"
     config: dict[str, Any] | None = None
     overrides: list[str] = []
-    experiment = None
+    choices: dict[str, str] = {}
     if (hydra_dir / "config.yaml").is_file():
         loaded = _load_yaml(hydra_dir / "config.yaml")
         config = loaded if isinstance(loaded, dict) else None
@@ -218,10 +227,10 @@ def _hydra_info(folder: Path) -> tuple[dict[str, Any] | None, list[str], str | N
         overrides = [str(o) for o in loaded] if isinstance(loaded, list) else []
     if (hydra_dir / "hydra.yaml").is_file():
         loaded = _load_yaml(hydra_dir / "hydra.yaml")
-        choices = loaded.get("hydra", {}).get("runtime", {}).get("choices", {})
-        value = choices.get("experiment") if isinstance(choices, dict) else None
-        experiment = None if value in (None, "null") else str(value)
-    return config, overrides, experiment
+        found = loaded.get("hydra", {}).get("runtime", {}).get("choices", {})
+        if isinstance(found, dict):
+            choices = {str(k): str(v) for k, v in found.items() if v not in (None, "null")}
+    return config, overrides, choices
 
 
 def _recording_file(folder: Path) -> Path | None:
@@ -251,10 +260,10 @@ def _apply_recording(run: RunData, rec: Recording) -> None:
 def load_run_folder(folder: Path, out: Collection) -> RunData | None:
     """The run in a ``dough run`` output folder (None and a skip note if unreadable)."""
     try:
-        config, overrides, experiment = _hydra_info(folder)
+        config, overrides, choices = _hydra_info(folder)
     except Exception as exc:  # a cut or foreign YAML file in .hydra/
         out.skip(folder / ".hydra", f"unreadable Hydra files ({type(exc).__name__}: {exc})")
-        config, overrides, experiment = None, [], None
+        config, overrides, choices = None, [], {}
     log: RunLog | None = None
     log_path = folder / "log.csv"
     if log_path.is_file():
@@ -266,7 +275,7 @@ def load_run_folder(folder: Path, out: Collection) -> RunData | None:
     if (folder / ERROR_FILE).is_file():
         error = error_summary((folder / ERROR_FILE).read_text(errors="replace"))
     if config is not None:
-        condition = _condition_from_config(config)
+        condition = _condition_from_config(config, choices)
     elif log is not None:
         condition = _condition_from_log(log)
     else:
@@ -283,7 +292,7 @@ def load_run_folder(folder: Path, out: Collection) -> RunData | None:
         condition=condition,
         variant=_variant(overrides),
         seed=None if seed is None else int(seed),
-        sweep=experiment,
+        sweep=choices.get("experiment"),
         t_max=float(cfg.get("t_max", math.nan if log is None else log.t_max)),
         error=error,
     )

@@ -58,7 +58,8 @@ def sweep_grid_size(config: DictConfig) -> int | None:
     hydra_cfg = config.get("hydra")
     if hydra_cfg is None or "BasicSweeper" not in str(hydra_cfg.sweeper.get("_target_", "")):
         return None
-    params = OmegaConf.to_container(hydra_cfg.sweeper.get("params") or {}, resolve=False)
+    node = hydra_cfg.sweeper.get("params")
+    params = {} if node is None else OmegaConf.to_container(node, resolve=False)
     assert isinstance(params, dict)
     overrides = [str(o) for o in hydra_cfg.overrides.task]
     return grid_size({str(k): str(v) for k, v in params.items()}, overrides)
@@ -104,7 +105,10 @@ class SweepState:
         now = time.time() if now is None else now
         done, failed, running = self.count("done"), self.count("failed"), self.count("running")
         total = "?" if self.total is None else str(self.total)
-        parts = [f"sweep {self.path.name}: {done + failed}/{total} finished"]
+        name = (
+            f"{self.path.parent.name}/{self.path.name}" if self.path.parent.name else self.path.name
+        )
+        parts = [f"sweep {name}: {done + failed}/{total} finished"]
         parts.append(f"{failed} failed")
         parts.append(f"{running} running")
         if self.total is not None:

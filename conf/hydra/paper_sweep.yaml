@@ -5,6 +5,7 @@
 # and a progress line (runs done, running, failed, time left) as jobs finish.
 defaults:
   - override launcher: local
+  - override callbacks: sweep_progress
 
 mode: MULTIRUN
 sweep:
@@ -14,6 +15,3 @@ job:
   config:
     override_dirname:
       exclude_keys: [experiment]
-callbacks:
-  sweep_progress:
-    _target_: dough_framework.sweep_progress.SweepProgress
