@@ -77,8 +77,10 @@ def test_joint_limit_is_reported(arm: WidowX250s) -> None:
 
 
 def test_bad_joint_vector_is_refused(arm: WidowX250s) -> None:
-    with pytest.raises(Unreachable, match="6 joint angles"):
+    with pytest.raises(ConfigError, match="6 joint angles"):
         arm.fk([0.0, 0.0])
+    with pytest.raises(ConfigError, match="finite 4x4"):
+        arm.ik(np.full((4, 4), np.nan))
 
 
 def test_typical_stroke_plans_inside_limits(arm: WidowX250s) -> None:

@@ -148,7 +148,7 @@ class WidowX250s:
         """Pose of ``ee_gripper`` in ``base_link`` for six joint angles."""
         q = np.asarray(joints, dtype=np.float64)
         if q.shape != (6,):
-            raise Unreachable(f"expected 6 joint angles, got shape {q.shape}")
+            raise ConfigError(f"expected 6 joint angles, got shape {q.shape}")
         pose: FloatArray = mr.FKinSpace(self.home, self.slist, q)
         return pose
 
@@ -172,7 +172,7 @@ class WidowX250s:
         """
         target = np.asarray(pose, dtype=np.float64)
         if target.shape != (4, 4) or not np.all(np.isfinite(target)):
-            raise Unreachable("the pose must be a finite 4x4 matrix")
+            raise ConfigError("the pose must be a finite 4x4 matrix")
         candidates = self.candidates(target, seed_joints)
         for guess in candidates:
             if self._residual_ok(guess, target):
@@ -227,7 +227,10 @@ def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
             f"{_L1 + _FOREARM:.3f} m"
         )
     if cos_bend < -1.0:
-        return [], f"the wrist would be {reach:.3f} m from the shoulder, too close to fold to"
+        return [], (
+            f"the wrist would be {reach:.3f} m from the shoulder, the folded arm reaches "
+            f"no closer than {abs(_L1 - _FOREARM):.3f} m"
+        )
     waist = math.atan2(wrist[1], wrist[0])
     solutions: list[FloatArray] = []
     for waist_angle, direction in ((waist, 1.0), (_wrap(waist + math.pi), -1.0)):
