@@ -11,12 +11,15 @@ import threading
 import time
 import tty
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from dough_framework.plugins.sensors.tactile_fsr import FsrReader
 
-from dough_framework.errors import HardwareError
+from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.fsr import Divider, adc_to_newtons
+from dough_framework.plugin_manager import build_plugin_manager
 
 DIVIDER = Divider(r_ref_ohm=3000.0, v_cc=5.0)
 READY = b"READY,fsr_reader,1.0.0\r\n"
@@ -223,3 +226,28 @@ def test_a_board_that_did_not_reset_is_asked_for_its_ready_line() -> None:
 def test_a_missing_port_names_the_port_and_the_dialout_group() -> None:
     with pytest.raises(HardwareError, match="/dev/ttyNOPE0.*dialout"):
         FsrReader("/dev/ttyNOPE0", DIVIDER, ready_timeout_s=0.1)
+
+
+def test_sensor_tactile_fsr_puts_the_force_on_the_camera_frames(
+    board: FakeBoard, tmp_path: Path
+) -> None:
+    pm = build_plugin_manager()
+    ctx = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    board.adc = 700
+    board.streaming = True
+    sensor = pm.registry("sensors").create(
+        "tactile_fsr", ctx, {"port": board.path, "camera": "sim", "ready_timeout_s": 2.0}
+    )
+    try:
+        wait_for(lambda: sensor.reader.stats.readings >= 3)
+        frame = sensor.capture()
+        assert frame.depth is not None and frame.color.ndim == 3  # the sim camera's frame
+        assert frame.tactile_n == pytest.approx(adc_to_newtons(700, DIVIDER))
+        board.unplug()
+        time.sleep(0.1)
+        with pytest.raises(HardwareError, match="disconnected"):
+            sensor.capture()
+    finally:
+        sensor.close()
+    with pytest.raises(ConfigError, match="must name a camera"):
+        pm.registry("sensors").create("tactile_fsr", ctx, {"camera": "tactile_fsr"})
