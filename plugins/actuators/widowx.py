@@ -31,7 +31,13 @@ from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware_clock import monotonic_clock
 from dough_framework.registry import Params
-from dough_framework.sim.arm import MotionTiming, Unreachable, WidowX250s, plan_stroke
+from dough_framework.sim.arm import (
+    MotionTiming,
+    StrokeMotion,
+    Unreachable,
+    WidowX250s,
+    plan_stroke,
+)
 from dough_framework.sim.arm import ready_pose as timing_ready_pose
 from dough_framework.types import RollResult, Stroke
 
@@ -292,6 +298,7 @@ class WidowXActuator:
         self.link = BridgeLink(params.host, params.port, token, params.connect_timeout_s)
         self.simulated = self.link.hello.get("clock") == "simulated"
         self._clock = monotonic_clock(ctx)
+        self.last_motion: StrokeMotion | None = None  # the plan of the last stroke sent
         try:
             self._go_ready()
         except BaseException:
@@ -325,6 +332,7 @@ class WidowXActuator:
             for w, d in zip(motion.waypoints, motion.durations_s, strict=True)
         ]
         reply = self._send(waypoints, raised)
+        self.last_motion = motion
         if self.params.dry_run:
             return RollResult(ok=True, duration_s=0.0, reason="dry run: the arm did not move")
         return RollResult(
