@@ -8,7 +8,8 @@ color_bgr:
 - 1.0
 - 67.0
 - 165.0
-flow_stress_pa: 40000.0
+flow_stress_pa: 8000.0
+rolling_stress_factor: 4.0
 sink_slope: 0.1
 relax_angle_deg: 80.0
 cohesion_m: 0.0

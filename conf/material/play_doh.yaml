@@ -8,9 +8,10 @@ color_bgr:
 - 51.0
 - 79.0
 - 16.0
-flow_stress_pa: 20000.0
+flow_stress_pa: 5000.0
+rolling_stress_factor: 4.0
 sink_slope: 0.1
-relax_angle_deg: 75.0
+relax_angle_deg: 80.0
 cohesion_m: 0.0
 bow_wave: 0.5
 spring_back: 0.02

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.ndimage import distance_transform_edt, uniform_filter
 
+from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.materials import MaterialParams
 from dough_framework.sim.press import ArmSpring, balance
@@ -45,7 +46,7 @@ IntArray = npt.NDArray[np.intp]
 #: Pad (cells) around the pin's footprint so that free cells always surround the contact.
 _PAD = 3
 #: Margin (cells) around the contact's bounding box for re-deposition.
-_MARGIN = 7
+_MARGIN = 6
 #: Relax (one sweep, contact frozen) every this many sub-steps.
 _RELAX_EVERY = 4
 #: Width (cells) of the box over which each sub-step's deposits are smeared.
@@ -135,12 +136,16 @@ class DoughPhysics:
         z_ee: float,
         pin_along_motion: bool = False,
         rng: np.random.Generator | None = None,
+        z_ee_end: float | None = None,
     ) -> RollPhysics:
         """Sweep the pin from ``start`` to ``end`` (base-frame xy) with the end effector
-        commanded at ``z_ee``; modifies ``field`` in place. ``rng`` draws the sticking
-        events of sticky materials (required when ``stick_probability > 0``)."""
+        commanded at ``z_ee`` (going linearly to ``z_ee_end`` at E when given); modifies
+        ``field`` in place. ``rng`` draws the sticking events of sticky materials
+        (required when ``stick_probability > 0``)."""
         cell, pin, mat = field.cell, self.pin, self.material
-        z_cmd = z_ee - self.arm.contact_ee_z
+        z_cmd0 = z_ee - self.arm.contact_ee_z
+        z_cmd1 = z_cmd0 if z_ee_end is None else z_ee_end - self.arm.contact_ee_z
+        z_cmd = z_cmd0
         sx, sy = start
         dx, dy = end[0] - sx, end[1] - sy
         length = math.hypot(dx, dy)
@@ -178,6 +183,7 @@ class DoughPhysics:
         press_z = max(z_cmd, 0.0)
         for k in range(n_sub + 1):
             t = step * k
+            z_cmd = z_cmd0 + (z_cmd1 - z_cmd0) * k / n_sub
             ci, cj = (t * uy - ys[0]) / cell, (t * ux - xs[0]) / cell  # pin centre (cells)
             i0 = max(int(ci - hy / cell) - _PAD, 0)
             i1 = min(int(ci + hy / cell) + _PAD + 2, win.shape[0])
@@ -191,7 +197,8 @@ class DoughPhysics:
                 z_prev = max(z_cmd, floor, 0.0)
                 continue
             g = pin.underside(s_r0[i0:i1, j0:j1] - t * ur, s_a0[i0:i1, j0:j1] - t * ua)
-            bal = balance(hs - g, z_cmd, self.arm, mat.flow_stress_pa, cell_area, pin.radius, floor)
+            stress = mat.flow_stress_pa * (1.0 if k == 0 else mat.rolling_stress_factor)
+            bal = balance(hs - g, z_cmd, self.arm, stress, cell_area, pin.radius, floor)
             z_prev = bal.z
             if k == 0:
                 press_force, press_z = bal.force_n, bal.z
@@ -213,22 +220,30 @@ class DoughPhysics:
             s_u = s_u0[box] - t
             rear = (s_u < 0.0) & np.isfinite(gc) if k > 0 else np.zeros_like(cc)
             self._deposit(hc, e, cc, rear, s_u, lanes[box], n_lanes)
-            if k % _RELAX_EVERY == 0:
-                relax(hc, cell, mat.relax_angle_deg, mat.cohesion_m, frozen=cc)
+            if k % _RELAX_EVERY == 0:  # the material the pin moved settles; the rest stays
+                still = cc | (hc == before[box])
+                relax(hc, cell, mat.relax_angle_deg, mat.cohesion_m, frozen=still)
             touched[box] |= cc
         if displaced == 0.0:
             return RollPhysics(float(press_force), press_z, 0.0, 0.0)
         if mat.spring_back > 0.0:
             self._spring_back(win, before, touched)
         if mat.crack_thickness_m > 0.0:
-            self._crack(win, before)
+            self._crack(win, touched | (win != before))
         if mat.stick_probability > 0.0 and mat.stick_fraction > 0.0:
             if rng is None:
-                raise ValueError("a sticky material needs rng to draw its sticking events")
+                raise ConfigError("a sticky material needs rng to draw its sticking events")
             if rng.random() < mat.stick_probability:
                 self._stick(field, win, before, touched, end, (ax, ay), rng)
+        moved = _dilate8(_dilate8(touched | (win != before)))
         relax(
-            win, cell, mat.relax_angle_deg, mat.cohesion_m, max_sweeps=_FINAL_SWEEPS, tol=_FINAL_TOL
+            win,
+            cell,
+            mat.relax_angle_deg,
+            mat.cohesion_m,
+            frozen=~moved,
+            max_sweeps=_FINAL_SWEEPS,
+            tol=_FINAL_TOL,
         )
         return RollPhysics(float(press_force), press_z, float(max_force), displaced)
 
@@ -280,11 +295,11 @@ class DoughPhysics:
             win += lost - gained * (float(lost.sum()) / total)
             np.maximum(win, 0.0, out=win)
 
-    def _crack(self, win: FloatArray, before: FloatArray) -> None:
-        """Layers thinned in this pass below the crack thickness tear: their material
-        pulls back onto the nearest cell that is thick enough."""
+    def _crack(self, win: FloatArray, moved: BoolArray) -> None:
+        """Where the pass left the material it moved thinner than the crack thickness,
+        the layer tears: it pulls back onto the nearest cell that is thick enough."""
         thick = win >= self.material.crack_thickness_m
-        torn = (win > 0.0) & ~thick & (win < before)
+        torn = moved & (win > 0.0) & ~thick
         if not torn.any() or not thick.any():
             return
         target = distance_transform_edt(~thick, return_distances=False, return_indices=True)

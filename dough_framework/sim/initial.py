@@ -2,14 +2,16 @@
 
 The paper moulds a 5.6 cm x 1.6 cm cylinder; the real logs start at 16-23 mm max
 height and IoU 0.30-0.32 against T4.0 (radius 50.8 mm), i.e. a blob of about 28 mm
-radius lying roughly centred on the target. Each run draws its own radius, height,
-edge rounding, centre offset and a few low-order wobbles of the rim and the top from
-the world's generator, so N = 3 runs differ.
+radius lying roughly centred on the target. The nominal shape here (27 mm radius,
+17.5 mm high, 40 cm^3 like the paper's cylinder) reads IoU 0.31 and 18 mm through the
+simulated camera and perception: the grid's walls (at most 80 deg) add a skirt. Each
+run draws its own radius, height, edge rounding, centre offset and a few low-order
+wobbles of the rim and the top from the world's generator, so N = 3 runs differ.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,14 +23,15 @@ from dough_framework.sim.relax import relax
 _SUPERSAMPLE = 4
 
 
-@dataclass(frozen=True)
+@dataclass
 class InitialShape:
-    """Nominal moulded cylinder and the spread (1 sigma) of its seeded variations."""
+    """Nominal moulded cylinder (centred at ``center_m``, base xy) and the spread
+    (1 sigma) of its seeded variations."""
 
-    radius_m: float = 0.028
-    height_m: float = 0.0165
+    radius_m: float = 0.027
+    height_m: float = 0.0175
     edge_radius_m: float = 0.004
-    center_xy: tuple[float, float] = (0.172, 0.006)
+    center_m: list[float] = field(default_factory=lambda: [0.172, 0.006])
     radius_sigma_m: float = 0.0008
     height_sigma_m: float = 0.0008
     edge_sigma_m: float = 0.001
@@ -70,7 +73,9 @@ def moulded_cylinder(
             0.8 * min(radius, height),
         )
     )
-    cx, cy = (c + shape.offset_sigma_m * rng.standard_normal() for c in shape.center_xy)
+    if len(shape.center_m) != 2:
+        raise ConfigError(f"dough center_m must be [x, y] in metres, got {shape.center_m}")
+    cx, cy = (float(c) + shape.offset_sigma_m * rng.standard_normal() for c in shape.center_m)
     modes = rng.standard_normal((3, 2)) * shape.wobble_m
     tilt = rng.standard_normal(3) * shape.wobble_m  # x tilt, y tilt, dome (m at the rim)
 

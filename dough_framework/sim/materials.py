@@ -47,6 +47,9 @@ class MaterialParams:
     color_bgr: list[float] = field(default_factory=lambda: [51.0, 79.0, 16.0])
     #: Effective flow pressure (Pa) resisting the pin per unit contact area.
     flow_stress_pa: float = 30.0e3
+    #: While rolling, the dough resists this many times more than under the slow press
+    #: at S (a viscoplastic dough is stiffer at the higher strain rate of a roll).
+    rolling_stress_factor: float = 1.0
     #: While rolling, the pin sinks at most this much per unit of travel: the dough
     #: flows away at a finite rate, so a pin leaving the dough glides off its edge.
     sink_slope: float = 0.1
@@ -69,6 +72,7 @@ class MaterialParams:
     def __post_init__(self) -> None:
         checks = (
             ("flow_stress_pa", self.flow_stress_pa > 0, "> 0"),
+            ("rolling_stress_factor", self.rolling_stress_factor >= 1, ">= 1"),
             ("sink_slope", self.sink_slope > 0, "> 0"),
             ("relax_angle_deg", 0 < self.relax_angle_deg < 90, "in (0, 90)"),
             ("cohesion_m", self.cohesion_m >= 0, ">= 0"),

@@ -1,0 +1,267 @@
+"""Fit material parameters of the simulated dough to the real exp01 logs.
+
+The real logs (experiments A and B: T4.0, end point Target, shrink disabled, 300 s)
+give, per material and start method, the mean IoU and mean max height at every
+iteration over the runs that reached it. The simulator runs the same conditions
+through the kernel (``sensor=sim actuator=sim`` with the real perception and policies)
+and is scored by the root mean square difference of those mean curves over the
+iterations both have, all start methods pooled:
+
+    J = iou_rmse / 0.03 + max_height_rmse_mm / 1.5 (+ |mean rolls - real| / 4 for
+    materials whose real runs stopped early, i.e. kinetic sand)
+
+(0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs.) A bounded
+Nelder-Mead search over 2-3 fields per material (:data:`FIT_FIELDS`) minimises J.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from dough_framework.errors import ConfigError
+from dough_framework.logs import read_logs
+from dough_framework.sim.materials import MaterialParams
+from dough_framework.types import FloatArray
+
+START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
+
+#: The fields fitted per material, their bounds, and which are searched in log space.
+FIT_FIELDS: dict[str, tuple[str, ...]] = {
+    "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave"),
+    "plasticine": ("flow_stress_pa", "sink_slope", "bow_wave"),
+    "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability"),
+}
+BOUNDS: dict[str, tuple[float, float]] = {
+    "flow_stress_pa": (2.0e3, 200.0e3),
+    "sink_slope": (0.02, 0.6),
+    "bow_wave": (0.1, 0.8),
+    "spring_back": (0.0, 0.2),
+    "crack_thickness_m": (0.0005, 0.006),
+    "stick_probability": (0.0, 1.0),
+    "stick_fraction": (0.02, 0.5),
+}
+LOG_SCALE = frozenset({"flow_stress_pa"})
+
+IOU_SCALE = 0.03
+HEIGHT_SCALE_MM = 1.5
+ROLLS_SCALE = 4.0
+
+
+@dataclass(frozen=True)
+class Curves:
+    """Mean IoU and max height (mm) per iteration, and the mean number of rolls."""
+
+    iou: FloatArray
+    max_height_mm: FloatArray
+    rolls: float
+
+
+@dataclass(frozen=True)
+class FitError:
+    """How far the simulated curves lie from the real ones."""
+
+    iou_rmse: float
+    max_height_rmse_mm: float
+    rolls_error: float
+    objective: float
+
+
+def _mean_curves(series: Sequence[tuple[FloatArray, FloatArray]]) -> Curves:
+    """Mean over runs at every iteration that at least one run reached."""
+    n = max(len(iou) for iou, _ in series)
+    iou = np.full((len(series), n), np.nan)
+    height = np.full((len(series), n), np.nan)
+    for k, (i, h) in enumerate(series):
+        iou[k, : len(i)] = i
+        height[k, : len(h)] = h
+    rolls = float(np.mean([len(i) - 1 for i, _ in series]))
+    return Curves(np.nanmean(iou, axis=0), np.nanmean(height, axis=0), rolls)
+
+
+def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
+    """The real mean curves of ``material`` per start method (exp01 layout)."""
+    logs = [
+        log
+        for log in read_logs(logs_dir)
+        if log.material == material and log.end_method == "target" and log.shrink == "disabled"
+    ]
+    out: dict[str, Curves] = {}
+    for start in START_METHODS:
+        runs = [(log.iou, log.max_height_m * 1e3) for log in logs if log.start_method == start]
+        if runs:
+            out[start] = _mean_curves(runs)
+    if not out:
+        raise ConfigError(f"no exp01 logs of material {material!r} in {logs_dir}")
+    return out
+
+
+def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) -> FitError:
+    """RMSE of the mean curves over the iterations both have, start methods pooled."""
+    d_iou: list[FloatArray] = []
+    d_h: list[FloatArray] = []
+    d_rolls: list[float] = []
+    for start, r in real.items():
+        s = sim[start]
+        n = min(len(r.iou), len(s.iou))
+        d_iou.append(s.iou[:n] - r.iou[:n])
+        d_h.append(s.max_height_mm[:n] - r.max_height_mm[:n])
+        d_rolls.append(s.rolls - r.rolls)
+    iou_rmse = float(np.sqrt(np.nanmean(np.concatenate(d_iou) ** 2)))
+    h_rmse = float(np.sqrt(np.nanmean(np.concatenate(d_h) ** 2)))
+    rolls_err = float(np.mean(np.abs(d_rolls)))
+    objective = iou_rmse / IOU_SCALE + h_rmse / HEIGHT_SCALE_MM
+    if use_rolls:
+        objective += rolls_err / ROLLS_SCALE
+    return FitError(iou_rmse, h_rmse, rolls_err, objective)
+
+
+# ---------------------------------------------------------------------- simulation
+def _episode(job: tuple[dict[str, Any], str, int, int | None]) -> tuple[FloatArray, FloatArray]:
+    """One closed-loop run through the kernel: (IoU, max height mm) per iteration."""
+    from dough_framework.app import compose_config
+    from dough_framework.kernel import run_episode
+    from dough_framework.plugin_manager import build_plugin_manager
+
+    material, start, seed, max_rolls = job
+    pm = _plugin_manager(build_plugin_manager)
+    overrides = [
+        f"material={material['name']}",
+        f"start_point={start}",
+        "end_point=target",
+        "shrink=disabled",
+        "target=t4_0",
+        "sensor=sim",
+        "actuator=sim",
+        "observers=[]",
+        f"seed={seed}",
+    ]
+    if max_rolls is not None:
+        overrides.append(f"max_rolls={max_rolls}")
+    config = compose_config(overrides, pm)
+    config["material"] = material
+    with tempfile.TemporaryDirectory(prefix="dough-calibrate-") as out:
+        result = run_episode(config, Path(out), pm)
+    rows = [r for r in result.records if r.metrics is not None]
+    iou = np.array([r.metrics.iou for r in rows if r.metrics is not None])
+    height = np.array([r.metrics.max_height * 1e3 for r in rows if r.metrics is not None])
+    return iou, height
+
+
+_PM: Any = None
+
+
+def _plugin_manager(build: Callable[[], Any]) -> Any:
+    """One plugin manager per process (building it loads every plugin)."""
+    global _PM
+    if _PM is None:
+        _PM = build()
+    return _PM
+
+
+class Simulator:
+    """Runs the exp01 conditions of one material in the simulator."""
+
+    def __init__(self, seeds: Sequence[int], max_rolls: int | None, jobs: int = 1) -> None:
+        self.seeds = list(seeds)
+        self.max_rolls = max_rolls
+        self.jobs = jobs
+        self._pool = ProcessPoolExecutor(jobs) if jobs > 1 else None
+
+    def curves(self, material: MaterialParams, starts: Sequence[str]) -> dict[str, Curves]:
+        data = dataclasses.asdict(material)
+        jobs = [(data, start, seed, self.max_rolls) for start in starts for seed in self.seeds]
+        runs = list(self._pool.map(_episode, jobs)) if self._pool else [_episode(j) for j in jobs]
+        per = len(self.seeds)
+        return {
+            start: _mean_curves(runs[k * per : (k + 1) * per]) for k, start in enumerate(starts)
+        }
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+
+
+# ---------------------------------------------------------------------- the fit
+def _to_unit(name: str, value: float) -> float:
+    lo, hi = BOUNDS[name]
+    if name in LOG_SCALE:
+        return (math.log(value) - math.log(lo)) / (math.log(hi) - math.log(lo))
+    return (value - lo) / (hi - lo)
+
+
+def _from_unit(name: str, u: float) -> float:
+    lo, hi = BOUNDS[name]
+    u = min(max(u, 0.0), 1.0)
+    if name in LOG_SCALE:
+        return math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
+    return lo + u * (hi - lo)
+
+
+@dataclass
+class FitResult:
+    """The fitted material, its error on the fitting data, and the evaluations used."""
+
+    material: MaterialParams
+    error: FitError
+    evaluations: int
+    history: list[tuple[dict[str, float], FitError]]
+
+
+def fit_material(
+    start: MaterialParams,
+    real: dict[str, Curves],
+    simulator: Simulator,
+    fields: Sequence[str],
+    max_evals: int,
+    use_rolls: bool,
+    report: Callable[[str], None] = print,
+) -> FitResult:
+    """Bounded Nelder-Mead over ``fields`` (unit-scaled, log for stresses) from ``start``."""
+    history: list[tuple[dict[str, float], FitError]] = []
+    starts = list(real)
+
+    def material_at(u: FloatArray) -> MaterialParams:
+        values = {name: _from_unit(name, float(x)) for name, x in zip(fields, u, strict=True)}
+        return dataclasses.replace(start, **values)  # type: ignore[arg-type]
+
+    def objective(u: FloatArray) -> float:
+        trial = material_at(u)
+        err = fit_error(real, simulator.curves(trial, starts), use_rolls)
+        values = {name: getattr(trial, name) for name in fields}
+        history.append((values, err))
+        shown = ", ".join(f"{k}={v:.4g}" for k, v in values.items())
+        report(
+            f"  [{len(history):2d}] {shown}: IoU rmse {err.iou_rmse:.3f}, "
+            f"height rmse {err.max_height_rmse_mm:.2f} mm, J {err.objective:.3f}"
+        )
+        return err.objective
+
+    u0 = np.array([_to_unit(name, float(getattr(start, name))) for name in fields])
+    simplex = [u0] + [
+        u0 + np.eye(len(fields))[k] * (0.15 if u0[k] < 0.85 else -0.15) for k in range(len(fields))
+    ]
+    minimize(
+        objective,
+        u0,
+        method="Nelder-Mead",
+        bounds=[(0.0, 1.0)] * len(fields),
+        options={
+            "maxfev": max_evals,
+            "initial_simplex": np.clip(simplex, 0, 1),
+            "xatol": 0.01,
+            "fatol": 0.01,
+        },
+    )
+    best_values, best_err = min(history, key=lambda item: item[1].objective)
+    best = dataclasses.replace(start, **best_values)  # type: ignore[arg-type]
+    return FitResult(best, best_err, len(history), history)

@@ -1,0 +1,241 @@
+"""The simulated rig: dough height field, material physics, camera, arm and a clock.
+
+One :class:`SimWorld` per run is shared by the ``sim`` sensor (which looks at it) and
+the ``sim`` actuator (which rolls the dough in it) through ``ctx.shared("sim_world")``
+(:func:`shared_world`). Each plugin attaches its own params (:meth:`SimWorld.attach_scene`
+from the sensor, :meth:`SimWorld.attach_arm` from the actuator); the world is built on
+first use, with the defaults of whatever was not attached. The clock only moves when a
+stroke is executed: by the planned motion time plus the per-iteration overhead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError
+from dough_framework.sim.arm import (
+    MotionTiming,
+    Unreachable,
+    WidowX250s,
+    pin_pose,
+    plan_stroke,
+    ready_pose,
+)
+from dough_framework.sim.camera import CameraParams, SimCamera
+from dough_framework.sim.dough import DoughPhysics, Pin
+from dough_framework.sim.heightfield import HeightField
+from dough_framework.sim.initial import InitialShape, moulded_cylinder
+from dough_framework.sim.materials import MaterialParams, load_material
+from dough_framework.sim.press import ArmSpring
+from dough_framework.types import FloatArray, Frame, RollResult, Stroke
+
+#: Wall angle of the moulded cylinder on the grid (a height field has no vertical
+#: walls; every material, moulded sand included, holds its moulded shape until rolled).
+_WALL_ANGLE_DEG = 80.0
+
+
+@dataclass
+class SceneParams:
+    """What the sensor side of the simulated rig owns: the plate grid, the moulded
+    dough, the camera, and whether the parked pin is drawn."""
+
+    grid_cell_m: float = 0.001
+    grid_size_m: float = 0.24
+    dough: InitialShape = field(default_factory=InitialShape)
+    camera: CameraParams = field(default_factory=CameraParams)
+    show_pin: bool = True
+
+
+@dataclass
+class ArmParams:
+    """What the actuator side owns: the arm's vertical compliance, the pin, the timing."""
+
+    stiffness_n_per_m: float = ArmSpring.stiffness_n_per_m
+    force_cap_n: float = ArmSpring.force_cap_n
+    contact_ee_z: float = ArmSpring.contact_ee_z
+    pin_radius_m: float = Pin.radius
+    pin_length_m: float = Pin.length
+    pin_end_radius_m: float = Pin.end_radius
+    timing: MotionTiming = field(default_factory=MotionTiming)
+
+
+def _dataclass_from(kind: type, values: Any, what: str) -> Any:
+    """``values`` as the dataclass ``kind`` (a mapping from a resolved config, or already
+    one)."""
+    if isinstance(values, kind):
+        return values
+    if not isinstance(values, dict):
+        raise ConfigError(f"{what} must be a mapping of {kind.__name__} fields")
+    try:
+        return kind(**values)
+    except TypeError as exc:
+        raise ConfigError(f"{what}: {exc}") from None
+
+
+class SimWorld:
+    """The simulated plate, dough, camera and arm of one run."""
+
+    def __init__(
+        self,
+        material: MaterialParams,
+        printed_outline: FloatArray | None,
+        rng: np.random.Generator,
+        camera_rng: np.random.Generator,
+    ) -> None:
+        self.material = material
+        self.printed_outline = printed_outline
+        self._rng = rng
+        self._camera_rng = camera_rng
+        self.scene: SceneParams | None = None
+        self.arm_params: ArmParams | None = None
+        self._built = False
+        self.clock = 0.0
+        self.frames = 0
+        self.last_force_n: float | None = None
+
+    # ------------------------------------------------------------------ set-up
+    def attach_scene(self, scene: SceneParams) -> None:
+        """Hand over the sensor's params (before the first capture or stroke)."""
+        self._check_open("scene")
+        self.scene = scene
+
+    def attach_arm(self, arm: ArmParams) -> None:
+        """Hand over the actuator's params (before the first capture or stroke)."""
+        self._check_open("arm")
+        self.arm_params = arm
+
+    def _check_open(self, what: str) -> None:
+        if self._built:
+            raise ConfigError(f"the simulated world is already running; attach the {what} first")
+
+    def _build(self) -> None:
+        if self._built:
+            return
+        scene = self.scene or SceneParams()
+        arm = self.arm_params or ArmParams()
+        if scene.grid_cell_m <= 0 or scene.grid_cell_m > 0.002:
+            raise ConfigError(f"grid_cell_m must be in (0, 0.002] m, got {scene.grid_cell_m}")
+        centre = (float(scene.dough.center_m[0]), float(scene.dough.center_m[1]))
+        self.field: HeightField = moulded_cylinder(
+            scene.grid_size_m, scene.grid_cell_m, centre, scene.dough, self._rng, _WALL_ANGLE_DEG
+        )
+        self.camera = SimCamera(scene.camera, self._camera_rng)
+        spring = ArmSpring(arm.stiffness_n_per_m, arm.force_cap_n, arm.contact_ee_z)
+        pin = Pin(arm.pin_radius_m, arm.pin_length_m, arm.pin_end_radius_m)
+        self.physics = DoughPhysics(self.material, pin, spring)
+        b, g, r = (int(round(c)) for c in self.material.color_bgr)
+        self._albedo = (b, g, r)
+        self.robot = WidowX250s()
+        self.timing = arm.timing
+        self._parked = (
+            pin_pose(ready_pose(arm.timing), pin.radius, pin.length, spring.contact_ee_z)
+            if scene.show_pin
+            else None
+        )
+        self._built = True
+
+    # ------------------------------------------------------------------ sensor side
+    def capture(self) -> Frame:
+        """Render the plate as it is now (the arm parked in its ready pose)."""
+        self._build()
+        color, depth = self.camera.render(
+            self.field, self._albedo, self.printed_outline, self._parked
+        )
+        frame = Frame(
+            index=self.frames,
+            stamp=self.clock,
+            color=color,
+            depth=depth,
+            intrinsics=self.camera.intrinsics,
+            camera_to_base=self.camera.camera_to_base.copy(),
+            tactile_n=self.last_force_n,
+        )
+        self.frames += 1
+        return frame
+
+    # ------------------------------------------------------------------ actuator side
+    def now(self) -> float:
+        """Seconds on the simulated clock."""
+        return self.clock
+
+    def execute(self, stroke: Stroke) -> RollResult:
+        """Plan the arm motion, then roll; an unreachable stroke leaves the dough as it
+        was and reports why."""
+        self._build()
+        try:
+            motion = plan_stroke(self.robot, stroke, self.timing)
+        except Unreachable as exc:
+            return RollResult(ok=False, duration_s=0.0, reason=str(exc))
+        if not all(math.isfinite(v) for v in (*stroke.start, *stroke.end)):
+            return RollResult(ok=False, duration_s=0.0, reason="stroke has non-finite points")
+        result = self.physics.roll(
+            self.field,
+            (stroke.start[0], stroke.start[1]),
+            (stroke.end[0], stroke.end[1]),
+            stroke.start[2],
+            pin_along_motion=stroke.pin_along_motion,
+            rng=self._rng,
+            z_ee_end=stroke.end[2],
+        )
+        self.clock += motion.cycle_s
+        self.last_force_n = result.press_force_n
+        return RollResult(
+            ok=True,
+            duration_s=motion.cycle_s,
+            press_force_n=result.press_force_n,
+            pin_bottom_z=result.pin_bottom_z,
+        )
+
+
+# ---------------------------------------------------------------------- run glue
+def material_for(ctx: RunContext) -> MaterialParams:
+    """The run's material (``material`` config section; Play-Doh when absent)."""
+    section = ctx.config.get("material")
+    return MaterialParams.from_mapping(section) if section else load_material("play_doh")
+
+
+def printed_outline_for(ctx: RunContext) -> FloatArray | None:
+    """The designed outline of the run's target (what the simulated sheet shows)."""
+    from dough_framework.perception.targets import design_outline
+
+    section = dict(ctx.config.get("target") or {})
+    if not section.get("name"):
+        return None
+    params = ctx.plugins.registry("targets").params(str(section["name"]), section)
+    try:
+        return design_outline(params)
+    except TypeError:
+        raise ConfigError(
+            f"target {section['name']!r} has no printed design the simulator can draw"
+        ) from None
+
+
+def shared_world(ctx: RunContext) -> SimWorld:
+    """The run's one simulated world (created by whichever sim plugin asks first)."""
+
+    def make() -> SimWorld:
+        return SimWorld(
+            material_for(ctx), printed_outline_for(ctx), ctx.rng("sim_world"), ctx.rng("sim_camera")
+        )
+
+    return ctx.shared("sim_world", make)
+
+
+def scene_from(values: dict[str, Any]) -> SceneParams:
+    """Scene params from resolved config values (nested dicts allowed)."""
+    data = dict(values)
+    data["dough"] = _dataclass_from(InitialShape, data.get("dough", {}), "sensor.dough")
+    data["camera"] = _dataclass_from(CameraParams, data.get("camera", {}), "sensor.camera")
+    return _dataclass_from(SceneParams, data, "sensor")
+
+
+def arm_from(values: dict[str, Any]) -> ArmParams:
+    """Arm params from resolved config values (nested dicts allowed)."""
+    data = dict(values)
+    data["timing"] = _dataclass_from(MotionTiming, data.get("timing", {}), "actuator.timing")
+    return _dataclass_from(ArmParams, data, "actuator")

@@ -1,0 +1,219 @@
+"""The height-field dough physics: conservation, contact, pressing, relaxation."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from dough_framework.errors import ConfigError
+from dough_framework.sim.dough import DoughPhysics, Pin
+from dough_framework.sim.heightfield import HeightField
+from dough_framework.sim.initial import InitialShape, moulded_cylinder
+from dough_framework.sim.materials import MaterialParams, load_material, material_names
+from dough_framework.sim.press import ArmSpring, balance, dough_force
+from dough_framework.sim.relax import max_excess, relax
+
+CENTRE = (0.172, 0.006)
+MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
+
+
+def dough(seed: int = 0, cell: float = 0.001) -> HeightField:
+    return moulded_cylinder(0.22, cell, CENTRE, InitialShape(), np.random.default_rng(seed))
+
+
+Stroke = tuple[tuple[float, float], tuple[float, float], float, bool]
+
+
+def random_strokes(rng: np.random.Generator, n: int) -> list[Stroke]:
+    """Strokes from near the dough centre outward (some pressing hard, some sideways)."""
+    out = []
+    for _ in range(n):
+        s = (CENTRE[0] + rng.uniform(-0.03, 0.03), CENTRE[1] + rng.uniform(-0.03, 0.03))
+        a = rng.uniform(0, 2 * math.pi)
+        length = rng.uniform(0.0, 0.06)
+        e = (s[0] + length * math.cos(a), s[1] + length * math.sin(a))
+        out.append((s, e, 0.06 - rng.uniform(0.0, 0.012), bool(rng.random() < 0.2)))
+    return out
+
+
+def roll_all(material: MaterialParams, field: HeightField, seed: int, n: int) -> list[float]:
+    physics = DoughPhysics(material)
+    rng = np.random.default_rng(seed)
+    volumes = []
+    for s, e, z, side in random_strokes(np.random.default_rng(seed + 100), n):
+        physics.roll(field, s, e, z, pin_along_motion=side, rng=rng)
+        assert np.all(np.isfinite(field.h)), "NaN or inf in the height field"
+        assert field.h.min() >= 0.0, "negative thickness"
+        volumes.append(field.volume())
+    return volumes
+
+
+@pytest.mark.parametrize("name", MATERIALS)
+def test_volume_is_conserved_and_thickness_stays_valid(name: str) -> None:
+    field = dough(seed=1)
+    v0 = field.volume()
+    volumes = roll_all(load_material(name), field, seed=3, n=12)
+    worst = max(abs(v / v0 - 1.0) for v in volumes)
+    assert worst < 1e-9
+    assert not np.allclose(field.h, dough(seed=1).h), "the strokes did nothing"
+
+
+def test_coarse_grid_random_strokes_never_break_the_field() -> None:
+    field = dough(seed=2, cell=0.002)
+    v0 = field.volume()
+    volumes = roll_all(load_material("play_doh"), field, seed=5, n=25)
+    assert abs(volumes[-1] / v0 - 1.0) < 1e-9
+
+
+def test_a_stroke_that_misses_the_dough_changes_nothing() -> None:
+    field = dough()
+    before = field.h.copy()
+    physics = DoughPhysics(load_material("play_doh"))
+    result = physics.roll(field, (0.09, -0.08), (0.12, -0.09), 0.06 - 0.01)
+    assert np.array_equal(field.h, before)
+    assert result.displaced_m3 == 0.0 and not result.touched
+
+
+def test_a_stroke_off_the_grid_changes_nothing() -> None:
+    field = dough()
+    before = field.h.copy()
+    DoughPhysics(load_material("play_doh")).roll(field, (0.6, 0.4), (0.7, 0.4), 0.05)
+    assert np.array_equal(field.h, before)
+
+
+def test_repeated_central_rolls_lower_play_doh() -> None:
+    field = dough()
+    h0 = float(field.h.max())
+    physics = DoughPhysics(load_material("play_doh"))
+    for k in range(8):
+        a = k * 2 * math.pi / 8
+        end = (CENTRE[0] + 0.05 * math.cos(a), CENTRE[1] + 0.05 * math.sin(a))
+        physics.roll(field, CENTRE, end, 0.06 - 0.4 * float(field.h.max()))
+    assert float(field.h.max()) < h0 - 0.001
+    assert np.count_nonzero(field.h > 0.001) > np.count_nonzero(dough().h > 0.001)
+
+
+def test_a_stiffer_material_is_pressed_less() -> None:
+    soft = dataclasses.replace(load_material("play_doh"), flow_stress_pa=5e3)
+    hard = dataclasses.replace(soft, flow_stress_pa=50e3)
+    lows = []
+    for material in (soft, hard):
+        field = dough()
+        result = DoughPhysics(material).roll(field, CENTRE, (CENTRE[0] + 0.04, CENTRE[1]), 0.053)
+        lows.append(result.pin_bottom_z)
+        assert result.press_force_n > 0
+    assert lows[0] < lows[1]
+
+
+def test_spring_back_raises_the_rolled_strip() -> None:
+    base = dataclasses.replace(load_material("play_doh"), spring_back=0.0)
+    springy = dataclasses.replace(base, spring_back=0.2)
+    strips = []
+    for material in (base, springy):
+        field = dough()
+        DoughPhysics(material).roll(field, CENTRE, (CENTRE[0] + 0.02, CENTRE[1]), 0.05)
+        i, j = (round(v) for v in field.index_of(CENTRE[0] + 0.01, CENTRE[1]))
+        strips.append(float(field.h[i - 5 : i + 6, j - 3 : j + 4].mean()))
+    assert strips[1] > strips[0]
+
+
+# ------------------------------------------------------------------ press model
+def test_press_balance_is_where_arm_and_dough_forces_meet() -> None:
+    arm = ArmSpring(stiffness_n_per_m=400.0, force_cap_n=40.0)
+    s_r, s_a = np.meshgrid(np.arange(-20, 21) * 1e-3, np.arange(-35, 36) * 1e-3)
+    depth = 0.016 - Pin().underside(s_r, s_a)  # a flat 16 mm layer under the pin
+    result = balance(depth, -0.006, arm, 20e3, 1e-6, 0.017)
+    assert 0.0 < result.z < 0.016
+    resisted = dough_force(np.sort(depth, axis=None), result.z, 1e-6, 20e3, 0.017)
+    assert result.force_n == pytest.approx(resisted, rel=0.05)
+    assert result.force_n <= arm.force_cap_n
+
+
+def test_press_rests_on_the_plate_or_the_command_when_nothing_resists() -> None:
+    arm = ArmSpring()
+    empty = np.full((10, 10), -np.inf)
+    assert balance(empty, -0.005, arm, 1e4, 1e-6, 0.017).z == 0.0
+    assert balance(empty, 0.004, arm, 1e4, 1e-6, 0.017).force_n == 0.0
+    assert balance(empty, 0.004, arm, 1e4, 1e-6, 0.017).z == pytest.approx(0.004)
+
+
+def test_pin_underside_is_the_cylinder_with_rounded_ends() -> None:
+    pin = Pin()
+    s_r = np.array([0.0, 0.01, 0.0, 0.0, 0.02])
+    s_a = np.array([0.0, 0.0, 0.0305 - 0.001, 0.02, 0.0])
+    g = pin.underside(s_r, s_a)
+    assert g[0] == 0.0
+    assert g[1] == pytest.approx(0.017 - math.sqrt(0.017**2 - 0.01**2))
+    assert g[2] > 0.0 and g[3] == 0.0
+    assert math.isinf(g[4])
+
+
+# ------------------------------------------------------------------ relaxation
+def test_kinetic_sand_relaxes_to_its_repose_angle() -> None:
+    sand = load_material("kinetic_sand")
+    assert 35.0 <= sand.relax_angle_deg <= 45.0
+    field = dough()
+    v0 = field.volume()
+    steep = max_excess(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m)
+    assert steep > 0.001  # the moulded walls are far steeper than the repose angle
+    relax(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m, max_sweeps=5000, tol=1e-8)
+    assert max_excess(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m) <= 1e-7
+    assert abs(field.volume() / v0 - 1.0) < 1e-9
+    # max slope between 8-neighbours <= tan(angle) + cohesion / distance (+ eps)
+    tan = math.tan(math.radians(sand.relax_angle_deg))
+    h = field.h
+    slope = np.abs(np.diff(h, axis=1)).max() / field.cell
+    assert slope <= tan + sand.cohesion_m / field.cell + 1e-4
+
+
+def test_frozen_cells_do_not_move() -> None:
+    h = np.zeros((9, 9))
+    h[4, 4] = 0.01
+    frozen = np.zeros_like(h, dtype=bool)
+    frozen[4, 4] = True
+    relax(h, 0.001, 40.0, frozen=frozen, max_sweeps=50)
+    assert h[4, 4] == 0.01 and h.sum() == 0.01
+
+
+# ------------------------------------------------------------------ sand
+def test_kinetic_sand_breaks_into_pieces_under_repeated_rolls() -> None:
+    from scipy.ndimage import label
+
+    sand = dataclasses.replace(load_material("kinetic_sand"), stick_probability=1.0)
+    field = dough()
+    physics = DoughPhysics(sand)
+    rng = np.random.default_rng(0)
+    for k in range(6):
+        a = k * 2.4
+        end = (CENTRE[0] + 0.05 * math.cos(a), CENTRE[1] + 0.05 * math.sin(a))
+        physics.roll(field, CENTRE, end, 0.06 - 0.4 * float(field.h.max()), rng=rng)
+    pieces, n = label(field.h > 0.0005)
+    sizes = np.bincount(pieces.ravel())[1:] * field.cell**2
+    assert np.count_nonzero(sizes >= 1e-4) >= 2
+
+
+def test_a_sticky_material_needs_a_generator() -> None:
+    field = dough()
+    with pytest.raises(ConfigError, match="rng"):
+        DoughPhysics(load_material("kinetic_sand")).roll(field, CENTRE, (0.2, 0.006), 0.05)
+
+
+# ------------------------------------------------------------------ materials
+def test_every_preset_loads_and_extends_the_base_schema() -> None:
+    assert set(MATERIALS) <= set(material_names())
+    for name in MATERIALS:
+        material = load_material(name)
+        assert material.name == name
+        assert len(material.color_bgr) == 3
+
+
+def test_bad_material_values_raise_config_errors() -> None:
+    with pytest.raises(ConfigError, match="flow_stress_pa"):
+        MaterialParams(flow_stress_pa=-1.0)
+    with pytest.raises(ConfigError, match="no parameter"):
+        MaterialParams.from_mapping({"name": "x", "viscosity": 3.0})
+    with pytest.raises(ConfigError, match="unknown material"):
+        load_material("custard")
