@@ -108,16 +108,17 @@ def test_a_stiffer_material_is_pressed_less() -> None:
     assert lows[0] < lows[1]
 
 
-def test_spring_back_raises_the_rolled_strip() -> None:
+def test_spring_back_returns_part_of_the_lost_thickness() -> None:
     base = dataclasses.replace(load_material("play_doh"), spring_back=0.0)
     springy = dataclasses.replace(base, spring_back=0.2)
-    strips = []
+    losses = []
     for material in (base, springy):
         field = dough()
+        before = field.h.copy()
         DoughPhysics(material).roll(field, CENTRE, (CENTRE[0] + 0.02, CENTRE[1]), 0.05)
-        i, j = (round(v) for v in field.index_of(CENTRE[0] + 0.01, CENTRE[1]))
-        strips.append(float(field.h[i - 5 : i + 6, j - 3 : j + 4].mean()))
-    assert strips[1] > strips[0]
+        losses.append(float(np.maximum(before - field.h, 0.0).sum()))
+    assert losses[0] > 0.0
+    assert losses[1] == pytest.approx(0.8 * losses[0], rel=0.05)
 
 
 # ------------------------------------------------------------------ press model

@@ -11,7 +11,7 @@ iterations both have, all start methods pooled:
     materials whose real runs stopped early, i.e. kinetic sand)
 
 (0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs.) A bounded
-Nelder-Mead search over 2-3 fields per material (:data:`FIT_FIELDS`) minimises J.
+Nelder-Mead search over 3-4 fields per material (:data:`FIT_FIELDS`) minimises J.
 """
 
 from __future__ import annotations
@@ -37,12 +37,13 @@ START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
 
 #: The fields fitted per material, their bounds, and which are searched in log space.
 FIT_FIELDS: dict[str, tuple[str, ...]] = {
-    "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave"),
-    "plasticine": ("flow_stress_pa", "sink_slope", "bow_wave"),
+    "play_doh": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
+    "plasticine": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
     "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability"),
 }
 BOUNDS: dict[str, tuple[float, float]] = {
-    "flow_stress_pa": (2.0e3, 200.0e3),
+    "flow_stress_pa": (1.0e3, 100.0e3),
+    "rolling_stress_factor": (1.0, 8.0),
     "sink_slope": (0.02, 0.6),
     "bow_wave": (0.1, 0.8),
     "spring_back": (0.0, 0.2),

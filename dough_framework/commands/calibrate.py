@@ -1,0 +1,129 @@
+"""``dough calibrate``: fit the simulated materials to the real exp01 logs.
+
+For each material, a bounded Nelder-Mead search (:mod:`dough_framework.sim.calibration`)
+runs the exp01 conditions (T4.0, end point Target, shrink disabled, the three start
+methods) through the kernel on the simulated rig and matches the mean IoU and max
+height per iteration of the real runs. The best values and their fit errors are
+written into ``conf/material/<name>.yaml`` (``--dry-run`` only prints them). Only
+exp01 is used for fitting; the paper's other conditions stay for validation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+from dough_framework.errors import ConfigError
+from dough_framework.sim.calibration import (
+    FIT_FIELDS,
+    Simulator,
+    fit_error,
+    fit_material,
+    real_curves,
+)
+from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
+
+#: The real logs next to the repository (the reference data of the project).
+DEFAULT_LOGS = (
+    Path(__file__).resolve().parents[2].parent
+    / "shared"
+    / "reference"
+    / "robotic-dough-shaping"
+    / "logs"
+    / "exp01"
+)
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}"
+        ) from None
+
+
+def add_parser(sub: Any) -> None:
+    parser = sub.add_parser("calibrate", help="fit the simulated materials to the real exp01 logs")
+    parser.add_argument("--logs", type=Path, default=DEFAULT_LOGS, help="folder of exp01 CSV logs")
+    parser.add_argument(
+        "--materials",
+        default=",".join(FIT_FIELDS),
+        help="comma-separated materials to fit (default: all)",
+    )
+    parser.add_argument("--max-evals", type=int, default=30, help="simulations per material")
+    parser.add_argument(
+        "--seeds", type=_ints, default=[0], help="seeds per condition while fitting"
+    )
+    parser.add_argument(
+        "--report-seeds", type=_ints, default=[0, 1, 2], help="seeds for the reported fit error"
+    )
+    parser.add_argument(
+        "--max-rolls", type=int, default=None, help="stop runs after this many rolls while fitting"
+    )
+    parser.add_argument("--jobs", type=int, default=1, help="parallel simulations (processes)")
+    parser.add_argument("--dry-run", action="store_true", help="print, do not write the presets")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.logs.is_dir():
+        raise ConfigError(f"no exp01 logs at {args.logs}; pass --logs FOLDER")
+    names = [n.strip() for n in args.materials.split(",") if n.strip()]
+    unknown = [n for n in names if n not in FIT_FIELDS]
+    if unknown:
+        raise ConfigError(
+            f"cannot calibrate {', '.join(unknown)}; choose from {', '.join(FIT_FIELDS)}"
+        )
+    if args.max_evals < len(max(FIT_FIELDS.values(), key=len)) + 1:
+        raise ConfigError("--max-evals must allow at least one simplex (5 simulations)")
+    fitting = Simulator(args.seeds, args.max_rolls, args.jobs)
+    reporting = Simulator(args.report_seeds, None, args.jobs)
+    try:
+        for name in names:
+            _calibrate(name, args, fitting, reporting)
+    finally:
+        fitting.close()
+        reporting.close()
+    return 0
+
+
+def _calibrate(
+    name: str, args: argparse.Namespace, fitting: Simulator, reporting: Simulator
+) -> None:
+    began = time.perf_counter()
+    real = real_curves(args.logs, name)
+    use_rolls = any(c.rolls < 40 for c in real.values())
+    fields = FIT_FIELDS[name]
+    print(f"{name}: fitting {', '.join(fields)} to {len(real)} start methods of {args.logs}")
+    result = fit_material(load_material(name), real, fitting, fields, args.max_evals, use_rolls)
+    error = fit_error(real, reporting.curves(result.material, list(real)), use_rolls)
+    n_runs = len(args.report_seeds)
+    fit = MaterialFit(
+        fitted=list(fields),
+        data=f"exp01 (T4.0, end target, no shrink; {', '.join(real)}); sim N = {n_runs}",
+        iou_rmse=round(error.iou_rmse, 4),
+        max_height_rmse_mm=round(error.max_height_rmse_mm, 3),
+        evaluations=result.evaluations,
+    )
+    fitted = dataclasses.replace(result.material, fit=fit)
+    values = ", ".join(f"{f}={getattr(fitted, f):.4g}" for f in fields)
+    print(
+        f"{name}: {values}; IoU rmse {error.iou_rmse:.3f}, max height rmse "
+        f"{error.max_height_rmse_mm:.2f} mm (seeds {args.report_seeds}), "
+        f"{result.evaluations} evaluations, {time.perf_counter() - began:.0f} s"
+    )
+    if args.dry_run:
+        return
+    header = (
+        f"{name}: calibrated by `dough calibrate` against the real exp01 logs.\n"
+        f"Fitted: {', '.join(fields)}; the other fields are priors (docs/SIMULATOR.md).\n"
+        f"Fit error (mean curves, all start methods, seeds {args.report_seeds}): "
+        f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm."
+    )
+    path = MATERIAL_DIR / f"{name}.yaml"
+    path.write_text(material_yaml(fitted, header))
+    print(f"{name}: wrote {path}")
