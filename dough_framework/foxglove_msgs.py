@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import cv2
 import numpy as np
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
@@ -64,7 +65,7 @@ def color_message(image_bgr: UInt8Array, stamp_ns: int) -> RawImage:
         height=h,
         encoding="rgb8",
         step=3 * w,
-        data=np.ascontiguousarray(image_bgr[..., ::-1]).tobytes(),
+        data=cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB).tobytes(),
     )
     msg.timestamp.FromNanoseconds(stamp_ns)
     return msg
@@ -102,7 +103,8 @@ def image_from_message(msg: RawImage) -> UInt8Array | UInt16Array:
         )
     flat = np.frombuffer(msg.data, dtype=dtype)
     if channels == 3:
-        return np.ascontiguousarray(flat.reshape(msg.height, msg.width, 3)[..., ::-1])
+        bgr = cv2.cvtColor(flat.reshape(msg.height, msg.width, 3), cv2.COLOR_RGB2BGR)
+        return np.asarray(bgr, dtype=np.uint8)
     return flat.reshape(msg.height, msg.width).astype(np.uint16)
 
 

@@ -87,6 +87,6 @@ def import_original(
     writer.write_run(int(config.get("seed", 0)), config, plugin_list(pm))
     for source, frame in frames:
         writer.write_frame(frame, source=source)
-        writer.end_iteration()
+        writer.end_chunk()
     writer.close("imported", 0)
     return out

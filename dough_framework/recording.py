@@ -7,10 +7,11 @@ protobuf schemas; the run's own data (config, target, records) is JSON. Message 
 are logical: nanoseconds of the actuator clock, never wall time, so the same config and
 seed give a byte-identical file.
 
-Each iteration is one MCAP chunk, written and flushed when the iteration ends, so a
+Each iteration is written as MCAP chunks, flushed when the iteration ends, so a
 killed run leaves a file whose completed iterations read back (:func:`read_recording`
-warns and keeps them). A recording is data, never code: the reader only parses JSON and
-protobuf and never imports or executes anything named in the file.
+warns and keeps them; an iteration cut during its roll is dropped). A recording is
+data, never code: the reader only parses JSON and protobuf and never imports or
+executes anything named in the file.
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ from typing import IO, Any, get_args
 
 import numpy as np
 from mcap.exceptions import EndOfFile, InvalidMagic, RecordLengthLimitExceeded
-from mcap.records import Channel, Footer, Header, Message, Metadata
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from dough_framework import foxglove_msgs as fx
@@ -204,7 +205,7 @@ def plugin_list(pm: Any) -> list[dict[str, str]]:
 
 # ------------------------------------------------------------------ writer
 class RecordingWriter:
-    """Writes one recording; call :meth:`end_iteration` after each iteration and
+    """Writes one recording; call :meth:`end_chunk` after each iteration and
     :meth:`close` at the end (a file that is never closed still reads back).
 
     ``fsync`` also forces each iteration to disk (survives power loss, not only a
@@ -324,8 +325,9 @@ class RecordingWriter:
             record.time_s + result.duration_s,
         )
 
-    def end_iteration(self) -> None:
-        """Close the iteration's chunk and push it to the file."""
+    def end_chunk(self) -> None:
+        """Close the current chunk (compressed) and push it to the file: everything
+        written so far reads back even if the process dies now."""
         self._mcap.flush()
         if self._fsync:
             os.fsync(self._stream.fileno())
@@ -410,11 +412,16 @@ def _messages(path: Path, issues: list[str]) -> Iterator[Any]:
         raise RecordingError(f"{path}: cannot open recording: {exc.strerror}") from None
     with stream:
         size = os.fstat(stream.fileno()).st_size
-        reader = StreamReader(stream, validate_crcs=True, record_size_limit=size)
+        # chunks come whole and are checked against their CRC here (the stream-wide CRC
+        # is not written, so the reader's own validation would only cost time)
+        reader = StreamReader(stream, emit_chunks=True, record_size_limit=size)
         records = reader.records
         while True:
             try:
                 record = next(records)
+                inner = (
+                    breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else []
+                )
             except StopIteration:
                 return
             except InvalidMagic:
@@ -435,7 +442,10 @@ def _messages(path: Path, issues: list[str]) -> Iterator[Any]:
                     f"{path}: corrupt recording near byte {stream.tell()}: "
                     f"{type(exc).__name__}: {exc}"
                 ) from None
-            yield record
+            if isinstance(record, Chunk):
+                yield from inner
+            else:
+                yield record
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -627,6 +637,23 @@ def _join(rec: Recording, parts: _Parts, issues: list[str]) -> None:
         rec.records.append(record)
         if p["frame_index"] is not None:
             rec.frame_of[it] = int(p["frame_index"])
+    _drop_unfinished_roll(rec, issues)
+
+
+def _drop_unfinished_roll(rec: Recording, issues: list[str]) -> None:
+    """A cut file whose last iteration planned a roll that never reported back: that
+    iteration is not complete (the run was killed during the roll)."""
+    last = rec.records[-1] if rec.records else None
+    if rec.complete or last is None or last.plan is None or last.roll is not None:
+        return
+    if last.stop_reason is not None or last.error is not None:
+        return
+    rec.records.pop()
+    index = rec.frame_of.pop(last.iteration, None)
+    rec.frames = [f for f in rec.frames if f.index != index]
+    rec.observations.pop(index if index is not None else -1, None)
+    rec.sources.pop(index if index is not None else -1, None)
+    issues.append(f"iteration {last.iteration} was cut during its roll; dropped")
 
 
 def _metrics(m: dict[str, Any]) -> Metrics:

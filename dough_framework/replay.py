@@ -23,7 +23,7 @@ from typing import Any
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, RecordingError
-from dough_framework.kernel import RunResult, run_episode
+from dough_framework.kernel import Kernel, RunResult
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording import Recording, RecordingWarning, read_recording
 from dough_framework.registry import KINDS
@@ -62,13 +62,16 @@ class _Step:
     record: IterationRecord | None
 
 
+def _key(path: str | Path) -> str:
+    return f"replay:{Path(path).expanduser().resolve()}"
+
+
 def session(ctx: RunContext, path: str) -> ReplaySession:
     """The run's replay session of the recording at ``path`` (shared by the replay
     sensor and actuator; read once per run)."""
     if not path:
         raise ConfigError("replay needs the recording to play: sensor.recording=PATH")
-    resolved = Path(path).expanduser().resolve()
-    return ctx.shared(f"replay:{resolved}", lambda: ReplaySession(read_recording(resolved)))
+    return ctx.shared(_key(path), lambda: ReplaySession(read_recording(Path(path).expanduser())))
 
 
 @dataclass
@@ -283,12 +286,22 @@ def check_replay(
     try:
         if output_dir is None:
             with tempfile.TemporaryDirectory(prefix="dough-replay-") as tmp:
-                result = run_episode(config, Path(tmp), pm)
+                result = _run(config, Path(tmp), pm, recording)
         else:
-            result = run_episode(config, output_dir, pm)
+            result = _run(config, output_dir, pm, recording)
     finally:
         pm.unregister(frame_log)
     return ReplayReport(recording, result, _diff(recording, result, frame_log.frames, tolerance))
+
+
+def _run(
+    config: dict[str, Any], output_dir: Path, pm: DoughPluginManager, recording: Recording
+) -> RunResult:
+    """The kernel's run of ``config`` with the replay session of the already read
+    ``recording`` in place (the file is read once)."""
+    kernel = Kernel(config, output_dir, pm)
+    kernel.ctx.shared(_key(recording.path), lambda: ReplaySession(recording))
+    return kernel.run()
 
 
 def _diff(

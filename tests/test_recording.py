@@ -59,6 +59,7 @@ def test_round_trip_keeps_everything(recorded: tuple[Path, list]) -> None:
         assert np.array_equal(got.color, want.color)  # BGR order survives rgb8
         assert got.depth is not None and np.array_equal(got.depth, want.depth)
         assert got.intrinsics == want.intrinsics
+        assert got.camera_to_base is not None and want.camera_to_base is not None
         assert np.array_equal(got.camera_to_base, want.camera_to_base)
         seen = rec.observations[i]
         assert np.array_equal(seen.outline, obs.outline) and seen.n_fragments == 1

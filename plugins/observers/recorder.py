@@ -1,14 +1,21 @@
 """Observer ``recorder``: the run's MCAP recording and its CSV log (on by default).
 
 Everything the run saw and did goes to ``<output_dir>/<file>`` (see
-dough_framework/recording.py); each iteration is flushed when it ends, so a killed run
-leaves every completed iteration readable. Alongside, ``<output_dir>/<csv>`` is the
-original rig's per-run log (dough_framework/logs.py).
+dough_framework/recording.py). Encoding, compression and writing happen in order on
+one worker thread, so the loop does not wait for them: an iteration's frame,
+observation and plan are compressed while the pin rolls. When the roll has ended the
+hook waits until the iteration is in the file, so a killed run leaves every completed
+iteration readable. Alongside, ``<output_dir>/<csv>`` is the original rig's per-run log
+(dough_framework/logs.py).
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
@@ -40,11 +47,22 @@ class Recorder:
             ctx.output_dir / params.file, compression=params.compression, fsync=params.fsync
         )
         self.writer.write_run(ctx.seed, ctx.config, plugin_list(ctx.plugins))
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dough-recorder")
+        self._pending: list[Future[None]] = []
         self._csv_path = ctx.output_dir / params.csv if params.csv else None
         self._log: LogWriter | None = None
         self._config = ctx.config
         self._frame_index: int | None = None
         self._stamp = 0.0
+
+    def _later(self, write: Callable[..., None], *args: Any) -> None:
+        self._pending.append(self._worker.submit(write, *args))
+
+    def _wait(self) -> None:
+        """Until everything handed to the worker is in the file (re-raises its errors)."""
+        pending, self._pending = self._pending, []
+        for future in pending:
+            future.result()
 
     def _open_log(self, target: Target | None) -> None:
         if self._csv_path is not None and self._log is None:
@@ -52,44 +70,51 @@ class Recorder:
 
     @hookimpl
     def dough_after_capture(self, frame: Frame, ctx: RunContext) -> None:
-        self.writer.write_frame(frame)
+        self._later(self.writer.write_frame, frame)
         self._frame_index = frame.index
         self._stamp = frame.stamp
 
     @hookimpl
     def dough_run_start(self, ctx: RunContext, target: Target) -> None:
-        self.writer.write_target(target, self._stamp)
+        self._later(self.writer.write_target, target, self._stamp)
         self._open_log(target)
 
     @hookimpl
     def dough_after_evaluate(
         self, observation: Observation, metrics: Metrics, target: Target, ctx: RunContext
     ) -> None:
-        self.writer.write_observation(observation)
+        self._later(self.writer.write_observation, observation)
 
     @hookimpl
     def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
-        self.writer.write_record(record, self._frame_index)
+        # a copy: the kernel fills in the roll and a late stop reason afterwards
+        self._later(self.writer.write_record, dataclasses.replace(record), self._frame_index)
+        self._later(self.writer.end_chunk)  # compressed while the pin rolls
         self._open_log(None)
         if self._log is not None:
             self._log.write(record)
         if record.stop_reason is not None:
-            self.writer.end_iteration()
+            self._wait()
 
     @hookimpl
     def dough_after_roll(
         self, record: IterationRecord, result: RollResult, ctx: RunContext
     ) -> None:
-        self.writer.write_roll(record, result)
-        self.writer.end_iteration()
+        self._later(self.writer.write_roll, dataclasses.replace(record), result)
+        self._later(self.writer.end_chunk)
+        self._wait()
 
     @hookimpl
     def dough_run_end(
         self, ctx: RunContext, records: list[IterationRecord], stop_reason: str
     ) -> None:
-        self.writer.close(stop_reason, len(records))
-        if self._log is not None:
-            self._log.close()
+        try:
+            self._wait()
+        finally:
+            self.writer.close(stop_reason, len(records))
+            self._worker.shutdown()
+            if self._log is not None:
+                self._log.close()
 
 
 def make_recorder(params: RecorderParams, ctx: RunContext) -> Recorder:
