@@ -81,9 +81,11 @@ def test_same_seed_gives_identical_frames_and_different_seeds_do_not() -> None:
         w.capture()
         w.execute(roll(CENTRE, (CENTRE[0] + 0.03, CENTRE[1] + 0.02)))
         frames.append(w.capture())
+    depths = [f.depth for f in frames]
+    assert depths[0] is not None and depths[1] is not None and depths[2] is not None
     assert np.array_equal(frames[0].color, frames[1].color)
-    assert np.array_equal(frames[0].depth, frames[1].depth)
-    assert not np.array_equal(frames[0].depth, frames[2].depth)
+    assert np.array_equal(depths[0], depths[1])
+    assert not np.array_equal(depths[0], depths[2])
 
 
 def test_params_must_be_attached_before_the_world_runs() -> None:
