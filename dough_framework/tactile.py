@@ -40,8 +40,9 @@ def _press_timing() -> MotionTiming:
 @dataclass
 class PressTestParams:
     """How each press is done: ``depth_m`` below the moulded top at ``xy``, held for the
-    ``wait_s`` + ``roll_s`` of ``timing`` (the roll has zero length); ``settle_s`` of
-    the hold is skipped before averaging; ``tare_s`` of FSR readings in the air before
+    ``wait_s`` + ``roll_s`` of ``timing`` (the roll has zero length); the first
+    ``settle_s`` of the hold (the servos trail their set-points) is skipped before
+    averaging; ``tare_s`` of FSR readings in the air before
     each press give its zero."""
 
     presses: int = 5
@@ -49,7 +50,7 @@ class PressTestParams:
     dough_height_m: float = 0.0175
     xy: list[float] = field(default_factory=lambda: [0.172, 0.006])
     z_contact: float = 0.06
-    settle_s: float = 0.2
+    settle_s: float = 0.4
     tare_s: float = 0.3
     timing: MotionTiming = field(default_factory=_press_timing)
 

@@ -102,7 +102,7 @@ def test_the_command_writes_table_json_and_plots(tmp_path: Path) -> None:
 K_DOUGH = 400.0  # N/m: the fake board's dough under the pin
 PRESS = PressTestParams(
     presses=3,
-    settle_s=0.05,
+    settle_s=0.15,
     tare_s=0.1,
     timing=MotionTiming(
         approach_s=0.3, descend_s=0.3, wait_s=0.4, roll_s=0.1, lift_s=0.2, ready_s=0.3

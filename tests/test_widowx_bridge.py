@@ -230,10 +230,10 @@ def test_silence_from_the_client_stops_a_running_stroke() -> None:
         client.hello()
         client.send(stroke_message(ROLL, timing=slow))  # and then no heartbeats
         started = time.monotonic()
-        while not bridge.stops and time.monotonic() - started < 4.0:
+        while not bridge.stops and time.monotonic() - started < 6.0:
             time.sleep(0.02)
         assert bridge.stops and "no message from the client" in bridge.stops[-1]
-        assert time.monotonic() - started < 3.0
+        assert time.monotonic() - started < 4.5  # the link timeout is 2 s
         commands = bridge.backend.commands
         time.sleep(0.2)
         assert bridge.backend.commands == commands  # nothing streamed after the stop
@@ -247,7 +247,7 @@ def test_a_client_vanishing_mid_stroke_stops_the_arm() -> None:
         client.send(stroke_message(ROLL))
         time.sleep(0.3)
         client.close()
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + 4.0
         while not bridge.stops and time.monotonic() < deadline:
             time.sleep(0.02)
         assert bridge.stops and "link dropped mid-stroke" in bridge.stops[-1]

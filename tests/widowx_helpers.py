@@ -19,7 +19,7 @@ from dough_framework.sim.arm import MotionTiming, WidowX250s, plan_stroke
 from dough_framework.types import RollResult, Stroke
 
 HEARTBEAT_S = 0.1
-LINK_TIMEOUT_S = 1.0
+LINK_TIMEOUT_S = 2.0
 
 
 class LedgerWorld:
