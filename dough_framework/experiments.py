@@ -8,9 +8,13 @@ run whose condition matches an experiment to it, so runs are shared as in the pa
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
 
 from dough_framework.dcd import deform_by_sgd
 from dough_framework.geometry import circle_polygon, fill_polygon
@@ -183,3 +187,30 @@ def synthetic_deformation(params: SyntheticParams | None = None) -> SyntheticRes
     target = np.column_stack([tgt_xy, np.full(len(tgt_xy), target_height)])
     deformed, loss = deform_by_sgd(source, target, p.steps, p.lr, alpha=p.alpha, scale=r_target)
     return SyntheticResult(p, source, target, deformed, loss)
+
+
+class PointToCommand(Callback):
+    """Hydra callback of an experiment that is not a rolling run (G, tactile): it stops
+    ``dough run experiment=G`` before anything runs and names the command to use.
+
+    Hydra turns exceptions in callbacks into warnings, so it exits the way the ``dough``
+    command line reports a configuration error: one line on stderr, exit status 2.
+    """
+
+    def __init__(self, experiment: str, command: str) -> None:
+        self.experiment = experiment
+        self.command = command
+
+    def _refuse(self) -> None:
+        print(
+            f"dough: error: experiment {self.experiment} is not a rolling run: use "
+            f"`{self.command}` (see docs/EXPERIMENTS.md)",
+            file=sys.stderr,
+        )
+        raise SystemExit(2)
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._refuse()
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._refuse()

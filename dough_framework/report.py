@@ -184,7 +184,7 @@ class _Cells:
 
     def __init__(self, experiment: Experiment, groups: Sequence[Group], source: str) -> None:
         self.experiment = experiment
-        self.groups = [g for g in groups if g.source == source and not g.variant and g.runs]
+        self.groups = [g for g in groups if g.source == source and not g.variant]
 
     def runs(self, **levels: str) -> list[RunData]:
         return [
@@ -226,7 +226,7 @@ def findings(experiment_groups: dict[str, list[Group]], sources: Sequence[str]) 
             _small_targets_faster(cells["E"], source),
             _best_iou(cells["E"], source),
         ]
-        out += [f for f in checked if cells[f.experiment].groups]
+        out += [f for f in checked if any(g.runs or g.excluded for g in cells[f.experiment].groups)]
     return out
 
 
@@ -545,9 +545,7 @@ def _sim_vs_real_section(
     header = ["condition", "runs sim / real", "initial IoU", "final IoU (sim / real)"]
     header += ["final max height (mm)", "rolls", "stopped early"]
     lines = ["## Simulated vs real (conditions in both)", "", *_table(header, rows)]
-    plots = [
-        (condition_name(c), sg.runs, [r for rg in real for r in rg.runs]) for c, sg, real in pairs
-    ]
+    plots = [(condition_name(c), sg.runs, real[0].runs) for c, sg, real in pairs]  # plain first
     path = sim_vs_real_figure(plots, out / "sim_vs_real_iou.png")
     figures.append(path)
     return lines + [f"![sim vs real]({path.name})", ""]

@@ -50,7 +50,7 @@ def experiment_figure(
         experiment.levels[experiment.panels] if experiment.panels else (None,)
     )
     line_levels = experiment.levels[experiment.lines]
-    fig = Figure(figsize=(4.2 * len(panel_levels), 3.4))
+    fig = Figure(figsize=(4.2 * len(panel_levels), 3.4), layout="constrained")
     axes = fig.subplots(1, len(panel_levels), sharey=True, squeeze=False)[0]
     for ax, panel in zip(axes, panel_levels, strict=True):
         shown: set[tuple[str, str]] = set()
@@ -86,7 +86,7 @@ def experiment_figure(
 
 def overview_figure(runs: Sequence[RunData], names: Sequence[str], path: Path) -> Path:
     """IoU and max height over time of every run, coloured by its condition name."""
-    fig = Figure(figsize=(10, 3.6))
+    fig = Figure(figsize=(10, 3.6), layout="constrained")
     ax_iou, ax_h = fig.subplots(1, 2)
     distinct = list(dict.fromkeys(names))
     for run, name in zip(runs, names, strict=True):
@@ -115,7 +115,7 @@ def sim_vs_real_figure(
     """IoU over time per condition: simulated runs (solid) beside real runs (dashed)."""
     cols = min(3, len(pairs))
     rows = math.ceil(len(pairs) / cols)
-    fig = Figure(figsize=(4.2 * cols, 3.2 * rows))
+    fig = Figure(figsize=(4.2 * cols, 3.2 * rows), layout="constrained")
     axes = fig.subplots(rows, cols, sharey=True, squeeze=False).ravel()
     for ax, (title, sim, real) in zip(axes, pairs, strict=False):
         for runs, color, name in ((sim, "tab:blue", "sim"), (real, "tab:red", "real")):
@@ -135,28 +135,29 @@ def sim_vs_real_figure(
 
 
 def synthetic_figure(result: SyntheticResult, path: Path) -> Path:
-    """F's synthetic part: side views of source, deformed and target clouds, and the
-    DCD loss per gradient step."""
-    fig = Figure(figsize=(12, 3.2))
-    ax_shape, ax_loss = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2, 1]})
-    for cloud, color, name in (
-        (result.target, "0.75", "target"),
-        (result.source, "tab:blue", "source"),
-        (result.deformed, "tab:green", f"after {result.params.steps} steps"),
+    """F's synthetic part: top views of the source and the deformed cloud over the target
+    disc, and the DCD loss per gradient step."""
+    fig = Figure(figsize=(12, 3.6), layout="constrained")
+    ax_src, ax_def, ax_loss = fig.subplots(1, 3)
+    p = result.params
+    for ax, cloud, name in (
+        (ax_src, result.source, "source"),
+        (ax_def, result.deformed, f"after {p.steps} steps"),
     ):
-        ax_shape.scatter(cloud[:, 0] * 1000.0, cloud[:, 2] * 1000.0, s=2, color=color, label=name)
-    ax_shape.set_xlabel("x (mm)")
-    ax_shape.set_ylabel("z (mm)")
-    ax_shape.set_title("side view")
-    ax_shape.legend(fontsize=7, markerscale=4)
+        ax.scatter(result.target[:, 0] * 1000.0, result.target[:, 1] * 1000.0, s=1, color="0.85")
+        ax.scatter(cloud[:, 0] * 1000.0, cloud[:, 1] * 1000.0, s=1, color="tab:green")
+        ax.set_title(f"{name}: mean z {cloud[:, 2].mean() * 1000:.1f} mm", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+    ax_src.set_ylabel("y (mm)")
     ax_loss.plot(np.arange(len(result.loss)), result.loss, color="tab:green")
     ax_loss.set_xlabel("gradient step")
     ax_loss.set_ylabel("DCD loss")
     ax_loss.grid(alpha=0.3)
-    p = result.params
     fig.suptitle(
         f"F synthetic: cylinder {p.source_diameter_m * 1000:.0f} x "
-        f"{p.source_height_m * 1000:.0f} mm -> T{p.target_inch:.1f} disc by descent on the DCD "
+        f"{p.source_height_m * 1000:.0f} mm -> T{p.target_inch:.1f} disc (grey, "
+        f"{result.target[:, 2].mean() * 1000:.1f} mm) by descent on the DCD "
         f"(alpha {p.alpha:g}, lr {p.lr:g})",
         fontsize=9,
     )

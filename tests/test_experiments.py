@@ -4,6 +4,8 @@ its experiment in the report, and the launcher configs compose."""
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -135,3 +137,16 @@ def test_dcd_synthetic_deformation_lowers_the_loss() -> None:
     assert (
         np.percentile(radius, 95) > 1.3 * np.hypot(result.source[:, 0], result.source[:, 1]).max()
     )
+
+
+def test_experiment_g_points_to_dough_tactile(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "dough_framework.cli", "run", _experiment_override("G")]
+        + [f"hydra.run.dir={tmp_path / 'g'}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "experiment G is not a rolling run: use `dough tactile`" in proc.stderr
+    assert not (tmp_path / "g" / "log.csv").exists()  # nothing ran
