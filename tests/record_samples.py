@@ -39,12 +39,12 @@ CONFIG = {
 
 
 def frame(i: int, rng: np.random.Generator, with_points: bool = False) -> Frame:
-    """A noisy frame with every optional part filled."""
+    """A grey, slightly noisy frame with every optional part filled."""
     c2b = np.array([[0.0, -1, 0, 0.2], [-1, 0, 0, 0.0], [0, 0, -1, 0.6], [0, 0, 0, 1]])
     return Frame(
         index=i,
         stamp=0.25 + 6.9 * i,
-        color=rng.integers(0, 256, (H, W, 3), dtype=np.uint8),
+        color=np.clip(190 + rng.normal(0, 3, (H, W, 3)), 0, 255).astype(np.uint8),
         depth=rng.integers(0, 1000, (H, W)).astype(np.uint16),
         intrinsics=INTRINSICS,
         camera_to_base=c2b,

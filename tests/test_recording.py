@@ -190,3 +190,25 @@ def test_missing_frame_warns_and_is_skipped(tmp_path: Path, recorded: tuple[Path
         rec = read_recording(holed)
     assert [f.index for f in rec.frames] == [0, 1, 3, 4]
     assert len(rec.records) == N and rec.complete
+
+
+def test_recording_opens_in_rerun(recorded: tuple[Path, list]) -> None:
+    """Rerun's own MCAP reader decodes the Foxglove schemas into images, a pinhole,
+    transforms and clouds."""
+    from record_samples import frame
+    from rerun.chunk import McapReader
+
+    rows: dict[str, dict[str, list]] = {}
+    for chunk in McapReader(recorded[0], timeline_type="duration_ns").stream():
+        batch = chunk.to_record_batch()
+        cols = rows.setdefault(chunk.entity_path, {})
+        for name in batch.schema.names:
+            cols.setdefault(name, []).extend(batch.column(name).to_pylist())
+    assert len(rows["/camera/color"]["Image:buffer"]) == N
+    assert len(rows["/camera/depth"]["Image:buffer"]) == N
+    assert len(rows["/camera/calibration"]["Pinhole:image_from_camera"]) == N
+    assert len(rows["/tf"]["Transform3D:translation"]) == N
+    assert len(rows["/dough/cloud"]["Points3D:positions"]) == N
+    first = frame(0, np.random.default_rng(0))
+    rgb = np.asarray(rows["/camera/color"]["Image:buffer"][0][0], dtype=np.uint8)
+    assert np.array_equal(rgb, first.color[..., ::-1].ravel())

@@ -8,10 +8,10 @@ import cv2
 import numpy as np
 import pytest
 from dough_framework.plugins.observers.report import Report, ReportParams
-from record_samples import context, drive, target
+from record_samples import context, drive, frame, observation, record, target
 
 from dough_framework.errors import ConfigError
-from dough_framework.overlay import STROKE_BGR, TARGET_BGR, run_rig, to_px
+from dough_framework.overlay import run_rig, to_px
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 
 N = 4
@@ -30,21 +30,23 @@ def test_report_writes_plot_and_annotated_frames(tmp_path: Path, pm: DoughPlugin
     iou_line = np.all(plot == (180, 119, 31), axis=2)  # matplotlib's C0 in BGR
     assert iou_line.sum() > 50
     names = sorted(p.name for p in (tmp_path / "planned").iterdir())
-    assert names == [f"iter_{i:03d}.png" for i in range(N)]
+    assert names == [f"iter_{i:03d}.jpg" for i in range(N)]
     rig = run_rig(ctx)
-    from record_samples import frame
-
     rng = np.random.default_rng(0)
-    f0 = frame(0, rng)
     for rec in records:
-        img = cv2.imread(str(tmp_path / "planned" / f"iter_{rec.iteration:03d}.png"))
-        assert img is not None and img.shape == f0.color.shape
+        f = frame(rec.iteration, rng)
+        observation(f, rng), record(rec.iteration, f, rng)  # keep the sample stream in step
+        img = cv2.imread(str(tmp_path / "planned" / f"iter_{rec.iteration:03d}.jpg"))
+        assert img is not None and img.shape == f.color.shape
+        change = np.abs(img.astype(int) - f.color.astype(int)).sum(axis=2)
         assert rec.plan is not None
-        s = np.round(to_px(rig, np.array([rec.plan.start[:2]]), f0)[0]).astype(int)
-        assert tuple(img[s[1], s[0]]) == STROKE_BGR  # S is marked
-        outline = np.round(to_px(rig, target().outline, f0)).astype(int)
-        on_outline = [tuple(img[v, u]) == TARGET_BGR for u, v in outline if 30 < v < img.shape[0]]
-        assert np.mean(on_outline) > 0.3  # the target outline is drawn
+        s, e = np.round(to_px(rig, np.array([rec.plan.start[:2], rec.plan.end[:2]]), f))
+        on_stroke = [change[int(v), int(u)] for u, v in np.linspace(s, e, 8)]
+        outline = np.round(to_px(rig, target().outline, f)).astype(int)
+        on_target = [change[v, u] for u, v in outline]
+        untouched = change[-40:, :40]  # bottom-left corner: nothing is drawn there
+        assert np.median(on_stroke) > 150 and np.median(on_target) > 150
+        assert np.median(untouched) < 40  # JPEG keeps the frame itself
 
 
 def test_report_refuses_paths_outside_the_run_folder(

@@ -1,7 +1,7 @@
 """Observer ``report`` (on by default): what a person looks at after a run.
 
 In the run's output folder: ``<plot>``, IoU and max height over time (matplotlib's
-Agg canvas), and ``<frames>/iter_NNN.png``, the annotated "planned roll" frame of every
+Agg canvas), and ``<frames>/iter_NNN.jpg``, the annotated "planned roll" frame of every
 iteration as the original application showed it (method, iteration, time, IoU,
 heights, roll angle on the colour frame).
 """
@@ -20,6 +20,10 @@ from dough_framework.errors import ConfigError
 from dough_framework.overlay import annotate_plan, method_name, run_rig
 from dough_framework.registry import Params, Register
 from dough_framework.types import Frame, IterationRecord, Metrics, Observation, Target
+
+
+#: Annotated frames are JPEG (about 0.5 ms to encode at 640 x 480; PNG takes about 10 ms).
+JPEG_QUALITY = 90
 
 
 @dataclass
@@ -90,7 +94,8 @@ class Report:
             self._frame, self._observation, self._target, record, self.rig, self.method
         )
         self.frames_dir.mkdir(exist_ok=True)
-        cv2.imwrite(str(self.frames_dir / f"iter_{record.iteration:03d}.png"), img)
+        path = self.frames_dir / f"iter_{record.iteration:03d}.jpg"
+        cv2.imwrite(str(path), img, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
 
     @hookimpl
     def dough_run_end(
