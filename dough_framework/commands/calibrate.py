@@ -65,6 +65,11 @@ def add_parser(sub: Any) -> None:
         "--max-rolls", type=int, default=None, help="stop runs after this many rolls while fitting"
     )
     parser.add_argument("--jobs", type=int, default=1, help="parallel simulations (processes)")
+    parser.add_argument(
+        "--evaluate",
+        action="store_true",
+        help="no search: score the presets as they are (and record the errors)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print, do not write the presets")
     parser.set_defaults(func=run)
 
@@ -98,23 +103,28 @@ def _calibrate(
     real = real_curves(args.logs, name)
     use_rolls = any(c.rolls < 40 for c in real.values())
     fields = FIT_FIELDS[name]
-    print(f"{name}: fitting {', '.join(fields)} to {len(real)} start methods of {args.logs}")
-    result = fit_material(load_material(name), real, fitting, fields, args.max_evals, use_rolls)
-    error = fit_error(real, reporting.curves(result.material, list(real)), use_rolls)
+    preset = load_material(name)
+    if args.evaluate:
+        material, evaluations = preset, preset.fit.evaluations
+    else:
+        print(f"{name}: fitting {', '.join(fields)} to {len(real)} start methods of {args.logs}")
+        result = fit_material(preset, real, fitting, fields, args.max_evals, use_rolls)
+        material, evaluations = result.material, result.evaluations
+    error = fit_error(real, reporting.curves(material, list(real)), use_rolls)
     n_runs = len(args.report_seeds)
     fit = MaterialFit(
         fitted=list(fields),
         data=f"exp01 (T4.0, end target, no shrink; {', '.join(real)}); sim N = {n_runs}",
         iou_rmse=round(error.iou_rmse, 4),
         max_height_rmse_mm=round(error.max_height_rmse_mm, 3),
-        evaluations=result.evaluations,
+        evaluations=evaluations,
     )
-    fitted = dataclasses.replace(result.material, fit=fit)
+    fitted = dataclasses.replace(material, fit=fit)
     values = ", ".join(f"{f}={getattr(fitted, f):.4g}" for f in fields)
     print(
         f"{name}: {values}; IoU rmse {error.iou_rmse:.3f}, max height rmse "
         f"{error.max_height_rmse_mm:.2f} mm (seeds {args.report_seeds}), "
-        f"{result.evaluations} evaluations, {time.perf_counter() - began:.0f} s"
+        f"{evaluations} evaluations, {time.perf_counter() - began:.0f} s"
     )
     if args.dry_run:
         return

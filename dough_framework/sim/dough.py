@@ -30,9 +30,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import distance_transform_edt, uniform_filter
+from scipy.ndimage import distance_transform_edt
 
 from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
@@ -66,12 +67,23 @@ class Pin:
 
     def underside(self, s_r: FloatArray, s_a: FloatArray) -> FloatArray:
         """Height of the underside above the pin bottom; ``inf`` outside the footprint."""
-        r, half, end = self.radius, 0.5 * self.length, self.end_radius
-        inside = (np.abs(s_r) < r) & (np.abs(s_a) < half)
-        g = np.full(s_r.shape, np.inf)
-        sr = s_r[inside]
-        over = np.maximum(np.abs(s_a[inside]) - (half - end), 0.0)
-        g[inside] = (r - np.sqrt(r * r - sr * sr)) + (end - np.sqrt(end * end - over * over))
+        return self.across(s_r) + self.along(s_a)
+
+    def across(self, s_r: FloatArray) -> FloatArray:
+        """The circular cross-section's rise at ``s_r`` across the axis (inf beyond R)."""
+        r = self.radius
+        rest = r * r - s_r * s_r
+        g = r - np.sqrt(np.maximum(rest, 0.0))
+        g[rest <= 0.0] = np.inf
+        return g
+
+    def along(self, s_a: FloatArray) -> FloatArray:
+        """The rounded ends' rise at ``s_a`` along the axis (inf beyond the ends)."""
+        half, end = 0.5 * self.length, self.end_radius
+        over = np.maximum(np.abs(s_a) - (half - end), 0.0)
+        rest = end * end - over * over
+        g = end - np.sqrt(np.maximum(rest, 0.0))
+        g[rest <= 0.0] = np.inf
         return g
 
 
@@ -109,9 +121,17 @@ def _spread(amount: FloatArray, free: BoolArray) -> FloatArray:
     """Smear deposits over ``_SPREAD`` x ``_SPREAD`` neighbourhoods of free cells only,
     conserving their sum exactly: ``free * K(amount / K(free))`` for a symmetric box
     kernel K (sum_i free_i (K q)_i = sum_j q_j (K free)_j = sum_j amount_j)."""
-    weight = uniform_filter(free.astype(np.float64), _SPREAD, mode="constant")
+    weight = _box(free.astype(np.float64))
     q = np.divide(amount, weight, out=np.zeros_like(amount), where=weight > 0.0)
-    return np.where(free, uniform_filter(q, _SPREAD, mode="constant"), 0.0)
+    return np.where(free, _box(q), 0.0)
+
+
+def _box(values: FloatArray) -> FloatArray:
+    """Mean over ``_SPREAD`` x ``_SPREAD`` boxes, zero outside the array."""
+    out = cv2.boxFilter(
+        values, -1, (_SPREAD, _SPREAD), normalize=True, borderType=cv2.BORDER_CONSTANT
+    )
+    return np.asarray(out, dtype=np.float64)
 
 
 class DoughPhysics:
@@ -174,6 +194,8 @@ class DoughPhysics:
         lanes -= lanes.min()
         n_lanes = int(lanes.max()) + 1
         ur, ua = ux * rx + uy * ry, ux * ax + uy * ay
+        along_motion = pin_along_motion
+        fixed = pin.across(s_r0) if along_motion else pin.along(s_a0)
         touched = np.zeros(win.shape, dtype=bool)
         n_sub = max(1, math.ceil(length / (0.5 * cell)))
         step = length / n_sub
@@ -196,7 +218,12 @@ class DoughPhysics:
             if float(hs.max()) <= max(z_cmd, floor, 0.0):  # nothing reaches the pin
                 z_prev = max(z_cmd, floor, 0.0)
                 continue
-            g = pin.underside(s_r0[i0:i1, j0:j1] - t * ur, s_a0[i0:i1, j0:j1] - t * ua)
+            # The pin moves across its axis (rolling) or along it (Side-Shrink): one of
+            # the two separable parts of the underside is fixed for the whole stroke.
+            if along_motion:
+                g = fixed[i0:i1, j0:j1] + pin.along(s_a0[i0:i1, j0:j1] - t * ua)
+            else:
+                g = fixed[i0:i1, j0:j1] + pin.across(s_r0[i0:i1, j0:j1] - t * ur)
             stress = mat.flow_stress_pa * (1.0 if k == 0 else mat.rolling_stress_factor)
             bal = balance(hs - g, z_cmd, self.arm, stress, cell_area, pin.radius, floor)
             z_prev = bal.z

@@ -79,7 +79,7 @@ def balance(
     cell_area: float,
     radius: float,
     z_floor: float = 0.0,
-    tol: float = 1e-6,
+    tol: float = 1e-5,
 ) -> Balance:
     """Solve ``F_arm(z) = F_dough(z)`` for the pin-bottom height
     ``z >= max(z_cmd, z_floor, 0)`` (``z_floor``: how far the pin can have sunk yet).
