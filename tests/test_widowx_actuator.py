@@ -190,3 +190,12 @@ def test_killing_the_bridge_process_mid_stroke(
     finally:
         killer.cancel()
         arm.close()
+
+
+def test_a_new_run_can_connect_right_after_the_last_one_closed(pm: Any, tmp_path: Path) -> None:
+    with running_bridge() as bridge:
+        for _ in range(3):
+            arm = make(pm, tmp_path, port=bridge.address[1], ready_move_s=0.1)
+            assert arm.execute(ROLL).ok
+            arm.close()
+        assert len(bridge.backend.world.strokes) == 3

@@ -236,18 +236,18 @@ class BridgeLink:
             self._sock.close()
 
     def close(self) -> None:
-        """Stop the arm (best effort), say bye and close."""
-        if self._error is None and not self._closed.is_set():
+        """Stop the arm (best effort), say bye, wait for the bridge to hang up, close."""
+        polite = self._error is None and not self._closed.is_set()
+        if polite:
             with contextlib.suppress(HardwareError):
                 self.request({"type": "stop"}, timeout_s=2.0)
-            with contextlib.suppress(HardwareError):
-                self._send({"type": "bye"})
+            self._send({"type": "bye"})
         self._closed.set()
-        with contextlib.suppress(OSError):
-            self._sock.close()
-        for thread in self._threads:
+        for thread in self._threads:  # the reader ends when the bridge closes its side
             if thread is not threading.current_thread():
                 thread.join(timeout=2.0)
+        with contextlib.suppress(OSError):
+            self._sock.close()
 
 
 @dataclass

@@ -161,7 +161,8 @@ class Session:
             try:
                 self.conn.sendall(encode(message, self.server.key, self.session))
             except OSError as exc:
-                threading.Thread(target=self.drop, args=(f"send failed: {exc}",)).start()
+                reason = f"send failed: {exc}"
+                threading.Thread(target=self.drop, args=(reason,), daemon=True).start()
 
     def _error(self, re: int | None, exc: ProtocolError) -> None:
         self.send(error(0, re, exc.code, str(exc), self.backend.now()))
