@@ -34,7 +34,7 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from dough_framework import foxglove_msgs as fx
-from dough_framework.errors import RecordingError
+from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.types import (
     ActionKind,
     Frame,
@@ -204,6 +204,13 @@ def plugin_list(pm: Any) -> list[dict[str, str]]:
 
 
 # ------------------------------------------------------------------ writer
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+}
+
+
 class RecordingWriter:
     """Writes one recording; call :meth:`end_chunk` after each iteration and
     :meth:`close` at the end (a file that is never closed still reads back).
@@ -213,17 +220,15 @@ class RecordingWriter:
     """
 
     def __init__(self, path: Path, compression: str = "zstd", fsync: bool = False) -> None:
-        kinds = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4}
-        kinds["none"] = CompressionType.NONE
-        if compression not in kinds:
-            raise RecordingError(f"compression {compression!r} unknown; use zstd, lz4 or none")
+        if compression not in _COMPRESSION:
+            raise ConfigError(f"compression {compression!r} unknown; use zstd, lz4 or none")
         self.path = path
         self._fsync = fsync
         self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
         self._mcap = Writer(
             self._stream,
             chunk_size=1 << 40,  # chunks end only at iteration boundaries
-            compression=kinds[compression],
+            compression=_COMPRESSION[compression],
             enable_crcs=True,
         )
         self._mcap.start(profile=PROFILE, library=f"dough_framework recording v{FORMAT_VERSION}")

@@ -16,7 +16,7 @@ import pytest
 from dough_framework.plugins.observers.recorder import Recorder, RecorderParams
 from record_samples import CONFIG, context, drive, rewrite
 
-from dough_framework.errors import RecordingError
+from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.logs import read_log
 from dough_framework.recording import (
     FORMAT_VERSION,
@@ -212,3 +212,19 @@ def test_recording_opens_in_rerun(recorded: tuple[Path, list]) -> None:
     first = frame(0, np.random.default_rng(0))
     rgb = np.asarray(rows["/camera/color"]["Image:buffer"][0][0], dtype=np.uint8)
     assert np.array_equal(rgb, first.color[..., ::-1].ravel())
+
+
+@pytest.mark.parametrize("compression", ["lz4", "none"])
+def test_other_compressions_read_back_the_same(
+    tmp_path: Path, recorded: tuple[Path, list], compression: str
+) -> None:
+    ctx = context(tmp_path)
+    drive(Recorder(RecorderParams(name="recorder", compression=compression), ctx), ctx, N)
+    got, want = read_recording(tmp_path / "recording.mcap"), read_recording(recorded[0])
+    assert [asdict(r) for r in got.records] == [asdict(r) for r in want.records]
+    assert all(np.array_equal(a.color, b.color) for a, b in zip(got.frames, want.frames))
+
+
+def test_unknown_compression_is_a_config_error(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="compression 'gzip' unknown"):
+        Recorder(RecorderParams(name="recorder", compression="gzip"), context(tmp_path))
