@@ -313,8 +313,9 @@ def load_run_folder(folder: Path, out: Collection) -> RunData | None:
             for w in caught:
                 out.skip(recording, f"partly read: {w.message}")
             _apply_recording(run, rec)
-        except DoughError as exc:
-            out.skip(recording, str(exc).removeprefix(f"{recording}: "))
+        except Exception as exc:  # RecordingError, or anything a damaged file raises
+            reason = str(exc).removeprefix(f"{recording}: ")
+            out.skip(recording, reason if isinstance(exc, DoughError) else f"{exc!r}")
     return run
 
 
@@ -345,6 +346,11 @@ def load_csv_log(path: Path, variant: str, out: Collection) -> RunData | None:
     return run
 
 
+def _is_report_folder(folder: Path) -> bool:
+    """An earlier report's output (not read, not warned about)."""
+    return (folder / "report.md").is_file() and (folder / "report.json").is_file()
+
+
 def _is_run_folder(folder: Path) -> bool:
     return (folder / ".hydra").is_dir() or (folder / "log.csv").is_file()
 
@@ -369,7 +375,7 @@ def collect(roots: list[Path], exclude: Path | None = None) -> Collection:
         for folder, dirs, files in os.walk(root):
             here = Path(folder)
             dirs[:] = sorted(d for d in dirs if not d.startswith("."))
-            if excluded is not None and here.resolve() == excluded:
+            if _is_report_folder(here) or (excluded is not None and here.resolve() == excluded):
                 dirs[:] = []
                 continue
             if _is_run_folder(here):

@@ -61,13 +61,25 @@ def test_sweep_with_a_failing_run_finishes_and_reports_it(tmp_path: Path) -> Non
     assert "bow_wave=1.5" in failed.path.name and "bow_wave" in (failed.error or "")
     assert "3/3 finished, 1 failed, 0 running, 0 waiting" in proc.stderr
 
+    # a foreign file beside the runs, and one run's recording cut in half
+    (sweep / "notes.bin").write_bytes(b"\x00\x01 not a run")
+    ok_jobs = sorted(j.path for j in state.jobs if j.state == "done")
+    mcap = ok_jobs[0] / "recording.mcap"
+    mcap.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+
     data = _report(sweep, tmp_path / "report")
+    skipped = {Path(s["path"]): s["reason"] for s in data["skipped"]}
+    assert set(skipped) == {sweep / "notes.bin", mcap}
+    assert "truncated" in skipped[mcap]
     assert len(data["runs"]) == 2
+    cut = next(r for r in data["runs"] if Path(r["path"]) == ok_jobs[0])
+    assert cut["ended"].startswith("recording not closed") and cut["rolls"] == 1
     variants = sorted(r["variant"] for r in data["runs"])  # the overrides, factors aside
     assert [v.split(",")[0] for v in variants] == ["material.bow_wave=0.2", "material.bow_wave=0.3"]
     assert all("max_rolls=1" in v and "seed" not in v for v in variants)
-    assert all(r["rolls"] == 1 and r["ended"] == "max rolls" for r in data["runs"])
-    assert all(r["shrink_used"] is False for r in data["runs"])  # actions were recorded
+    whole = next(r for r in data["runs"] if Path(r["path"]) == ok_jobs[1])
+    assert whole["rolls"] == 1 and whole["ended"] == "max rolls"
+    assert whole["shrink_used"] is False  # the actions were recorded
     (fail,) = data["failed"]
     assert "bow_wave=1.5" in fail["path"] and "bow_wave" in fail["error"]
     md = (tmp_path / "report" / "report.md").read_text()

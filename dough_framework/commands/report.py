@@ -24,7 +24,7 @@ def add_parser(sub: Any) -> None:
         "dirs", nargs="+", type=Path, metavar="DIR", help="run, sweep or log folder"
     )
     parser.add_argument(
-        "--out", type=Path, default=Path("report"), help="output folder (default ./report)"
+        "--out", type=Path, default=Path("outputs/report"), help="output folder (outputs/report)"
     )
     parser.add_argument(
         "--synthetic",
