@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import signal
 import sys
 import warnings
@@ -51,8 +50,6 @@ def build_parser() -> argparse.ArgumentParser:
         add_help=False,
     )
     for name in COMMANDS:
-        if importlib.util.find_spec(f"dough_framework.commands.{name}") is None:  # TODO(lead): remove once all land
-            continue
         module = importlib.import_module(f"dough_framework.commands.{name}")
         module.add_parser(sub)
     return parser
