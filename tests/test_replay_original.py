@@ -111,3 +111,20 @@ def test_import_refuses_a_folder_without_captures(tmp_path: Path) -> None:
         import_original(tmp_path, tmp_path / "x.mcap", DoughPluginManager())
     with pytest.raises(RecordingError, match="no such captures folder"):
         import_original(tmp_path / "missing", tmp_path / "x.mcap", DoughPluginManager())
+
+
+def test_import_command_writes_a_recording(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    if not CAPTURES.is_dir():
+        pytest.skip(f"reference captures not found at {CAPTURES}")
+    import argparse
+
+    from dough_framework.commands import import_original as command
+
+    parser = argparse.ArgumentParser()
+    command.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["import-original", str(CAPTURES), str(tmp_path / "c.mcap")])
+    assert args.func(args) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert len(read_recording(tmp_path / "c.mcap").frames) == 13
