@@ -79,6 +79,7 @@ class JobState:
     state: str  # "done" | "failed" | "running"
     error: str | None = None
     wall_s: float | None = None
+    ended: float | None = None  # wall-clock time its status was written
 
 
 @dataclass
@@ -114,7 +115,10 @@ class SweepState:
         if self.total is not None:
             parts.append(f"{max(self.total - done - failed - running, 0)} waiting")
         if self.started is not None:
-            parts.append(f"{_duration(now - self.started)} elapsed")
+            ends = [j.ended for j in self.jobs if j.ended is not None]
+            over = self.total is not None and done + failed >= self.total
+            end = max(ends) if over and ends else now
+            parts.append(f"{_duration(end - self.started)} elapsed")
         left = self.time_left_s(now)
         parts.append("time left unknown" if left is None else f"about {_duration(left)} left")
         return ", ".join(parts)
@@ -133,6 +137,7 @@ def read_job(path: Path) -> JobState:
     """The state of one job folder (see the module docstring)."""
     status: dict[str, Any] = {}
     status_file = path / STATUS_FILE
+    ended = status_file.stat().st_mtime if status_file.is_file() else None
     if status_file.is_file():
         try:
             loaded = json.loads(status_file.read_text())
@@ -150,7 +155,7 @@ def read_job(path: Path) -> JobState:
     else:
         state = "running"
     wall = status.get("wall_s")
-    return JobState(path, state, error, float(wall) if wall is not None else None)
+    return JobState(path, state, error, float(wall) if wall is not None else None, ended)
 
 
 def read_sweep(path: Path) -> SweepState:
