@@ -51,7 +51,9 @@ SMALL = [
 ]
 
 
-def episodes(config: dict, pm: DoughPluginManager, repeat: int, tmp: Path) -> dict[str, Any]:
+def episodes(
+    config: dict, pm: DoughPluginManager, repeat: int, tmp: Path, compression: str
+) -> dict[str, Any]:
     """Wall and CPU time of the episode without and with the recorder (alternating),
     and the loop thread's time inside the recorder's hooks."""
     in_hooks = [0.0]
@@ -71,7 +73,8 @@ def episodes(config: dict, pm: DoughPluginManager, repeat: int, tmp: Path) -> di
     for i in range(repeat):
         for mode in ("off", "on"):
             cfg = dict(config)
-            cfg["observers"] = {"recorder": {"name": "recorder"}} if mode == "on" else {}
+            recorder = {"name": "recorder", "compression": compression}
+            cfg["observers"] = {"recorder": recorder} if mode == "on" else {}
             in_hooks[0] = 0.0
             wall, cpu = time.perf_counter(), time.process_time()
             out["result"] = run_episode(cfg, tmp / f"{mode}{i}", pm)
@@ -104,13 +107,14 @@ def main() -> None:
     parser.add_argument("--rolls", type=int, default=44)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--small", action="store_true", help="320 x 240 camera")
+    parser.add_argument("--compression", default="zstd", help="recorder compression")
     args = parser.parse_args()
     warnings.simplefilter("ignore")
     pm = build_plugin_manager()
     overrides = [f"max_rolls={args.rolls}", "t_max=1e9", "iou_min=1.0"]
     config = compose_config([*overrides, *(SMALL if args.small else [])], pm)
     with tempfile.TemporaryDirectory(prefix="dough-bench-") as tmp:
-        ep = episodes(config, pm, args.repeat, Path(tmp))
+        ep = episodes(config, pm, args.repeat, Path(tmp), args.compression)
         path = Path(tmp) / "on0" / "recording.mcap"
         size = path.stat().st_size
         t_read, t_check, diverged = replays(path, pm, args.repeat)
@@ -118,7 +122,8 @@ def main() -> None:
     wall = {k: statistics.median(v) for k, v in ep["wall"].items()}
     cpu = {k: statistics.median(v) for k, v in ep["cpu"].items()}
     hooks = statistics.median(ep["hooks"])
-    print(f"camera {'320 x 240' if args.small else '640 x 480'}, {n} iterations")
+    camera = "320 x 240" if args.small else "640 x 480"
+    print(f"camera {camera}, {n} iterations, recorder compression {args.compression}")
     print(
         f"episode, no recorder     {wall['off']:7.2f} s wall ({wall['off'] / n * 1e3:5.1f} ms/it)"
     )
