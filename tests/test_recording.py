@@ -222,7 +222,9 @@ def test_other_compressions_read_back_the_same(
     drive(Recorder(RecorderParams(name="recorder", compression=compression), ctx), ctx, N)
     got, want = read_recording(tmp_path / "recording.mcap"), read_recording(recorded[0])
     assert [asdict(r) for r in got.records] == [asdict(r) for r in want.records]
-    assert all(np.array_equal(a.color, b.color) for a, b in zip(got.frames, want.frames))
+    assert all(
+        np.array_equal(a.color, b.color) for a, b in zip(got.frames, want.frames, strict=True)
+    )
 
 
 def test_unknown_compression_is_a_config_error(tmp_path: Path) -> None:

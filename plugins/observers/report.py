@@ -21,7 +21,6 @@ from dough_framework.overlay import annotate_plan, method_name, run_rig
 from dough_framework.registry import Params, Register
 from dough_framework.types import Frame, IterationRecord, Metrics, Observation, Target
 
-
 #: Annotated frames are JPEG (about 0.5 ms to encode at 640 x 480; PNG takes about 10 ms).
 JPEG_QUALITY = 90
 
