@@ -14,7 +14,7 @@ repos:
         types: [python]
       - id: mypy
         name: mypy
-        entry: .venv/bin/mypy dough_framework plugins
+        entry: .venv/bin/mypy dough_framework plugins servers
         language: system
         pass_filenames: false
         types: [python]

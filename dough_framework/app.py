@@ -81,8 +81,9 @@ def hydra_run(cfg: DictConfig) -> float | None:
     try:
         result = run_episode(resolved(cfg), output_dir, build_plugin_manager())
     except DoughError as exc:
-        if not multirun:
-            raise
+        if not multirun:  # one line, not Hydra's traceback
+            print(f"dough run: error: {exc}", file=sys.stderr)
+            sys.exit(2)
         (output_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
         print(f"run in {output_dir} failed: {exc}", file=sys.stderr)
         return None

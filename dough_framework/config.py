@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -30,6 +31,17 @@ class WorkspaceParams:
     y_max: float = 0.16
     z_min: float = 0.03
     z_max: float = 0.25
+
+    def violation(self, x: float, y: float, z: float) -> str | None:
+        """Why the point (x, y, z) is outside the box (which axis), None when inside."""
+        for axis, value, lo, hi in (
+            ("x", x, self.x_min, self.x_max),
+            ("y", y, self.y_min, self.y_max),
+            ("z", z, self.z_min, self.z_max),
+        ):
+            if not (math.isfinite(value) and lo <= value <= hi):
+                return f"{axis} = {value:.4f} m is outside the workspace [{lo:.3f}, {hi:.3f}] m"
+        return None
 
 
 @dataclass

@@ -128,7 +128,10 @@ class Kernel:
         max_rolls = cfg.get("max_rolls")
         iteration = 0
         while True:
-            t = float(actuator.now())
+            try:
+                t = float(actuator.now())
+            except DoughError as exc:  # e.g. the link to a real arm dropped between rolls
+                return f"actuator failed: {exc}"
             record = IterationRecord(iteration, t, None, None, None)
             try:
                 frame = self._capture(sensor)

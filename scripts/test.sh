@@ -5,5 +5,5 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 .venv/bin/ruff format --check dough_framework plugins tests bench examples servers
 .venv/bin/ruff check dough_framework plugins tests bench examples servers
-.venv/bin/mypy dough_framework plugins
+.venv/bin/mypy dough_framework plugins servers
 .venv/bin/python -m pytest -n 2 -q "$@"

@@ -345,7 +345,7 @@ class WidowXActuator:
     def _send(self, waypoints: list[tuple[str, Any, float]], stroke: Stroke | None) -> Any:
         for label, pose, _ in waypoints:
             x, y, z = (float(v) for v in pose[:3, 3])
-            why = _outside(x, y, z, self.box)
+            why = self.box.violation(x, y, z)
             if why:
                 raise HardwareError(
                     f"widowx: {label} pose ({x:.3f}, {y:.3f}, {z:.3f}) is outside the "
@@ -380,17 +380,6 @@ class WidowXActuator:
     def close(self) -> None:
         """Stop the arm and close the link."""
         self.link.close()
-
-
-def _outside(x: float, y: float, z: float, box: WorkspaceParams) -> str:
-    for axis, value, lo, hi in (
-        ("x", x, box.x_min, box.x_max),
-        ("y", y, box.y_min, box.y_max),
-        ("z", z, box.z_min, box.z_max),
-    ):
-        if not (math.isfinite(value) and lo <= value <= hi):
-            return f"{axis} = {value:.4f} m not in [{lo:.3f}, {hi:.3f}] m"
-    return ""
 
 
 def make_widowx(params: WidowXParams, ctx: RunContext) -> WidowXActuator:
