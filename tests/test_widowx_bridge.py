@@ -245,7 +245,9 @@ def test_a_client_vanishing_mid_stroke_stops_the_arm() -> None:
         client = RawClient(bridge.address)
         client.hello()
         client.send(stroke_message(ROLL))
-        time.sleep(0.3)
+        started = time.monotonic() + 5.0
+        while bridge.backend.commands == 0 and time.monotonic() < started:
+            time.sleep(0.01)  # wait until the arm moves (under load this takes a while)
         client.close()
         deadline = time.monotonic() + 4.0
         while not bridge.stops and time.monotonic() < deadline:
