@@ -38,17 +38,7 @@ OBSERVER_HOOKS = {
     "dough_after_roll",
     "dough_run_end",
 }
-SMALL = [
-    "sensor.camera.width=320",
-    "sensor.camera.height=240",
-    "sensor.camera.fx=305",
-    "sensor.camera.fy=305",
-    "sensor.camera.cx=160",
-    "sensor.camera.cy=120",
-    "target.hough_min_radius=20",
-    "target.hough_max_radius=90",
-    "target.hough_min_dist=90",
-]
+SMALL = ["+resolution=qvga"]  # conf/resolution/qvga.yaml
 
 
 def episodes(

@@ -29,15 +29,7 @@ OUT = Path(__file__).resolve().parents[1] / "recordings"
 COMMON = [
     "seed=1",
     "max_rolls=5",
-    "sensor.camera.width=320",
-    "sensor.camera.height=240",
-    "sensor.camera.fx=305",
-    "sensor.camera.fy=305",
-    "sensor.camera.cx=160",
-    "sensor.camera.cy=120",
-    "target.hough_min_radius=20",
-    "target.hough_max_radius=90",
-    "target.hough_min_dist=90",
+    "+resolution=qvga",
 ]
 
 #: name -> overrides. Shrink fixtures start the dough off-centre on the small target
