@@ -15,15 +15,9 @@ import pytest
 from dough_framework.report import build_report
 from dough_framework.sweep_progress import read_sweep
 
-#: A small, fast run: half-resolution camera (the target is placed, not detected), one
-#: roll, only the recorder (log.csv + recording).
-SMALL = [
-    "observers=[recorder]",
-    "sensor.camera.width=320",
-    "sensor.camera.height=240",
-    "target.detect=false",
-    "max_rolls=1",
-]
+#: A small, fast run: half-resolution camera, one roll, only the recorder (log.csv and
+#: recording).
+SMALL = ["+resolution=qvga", "observers=[recorder]", "max_rolls=1"]
 
 
 def _dough(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
@@ -75,8 +69,8 @@ def test_sweep_with_a_failing_run_finishes_and_reports_it(tmp_path: Path) -> Non
     cut = next(r for r in data["runs"] if Path(r["path"]) == ok_jobs[0])
     assert cut["ended"].startswith("recording not closed") and cut["rolls"] == 1
     variants = sorted(r["variant"] for r in data["runs"])  # the overrides, factors aside
-    assert [v.split(",")[0] for v in variants] == ["material.bow_wave=0.2", "material.bow_wave=0.3"]
-    assert all("max_rolls=1" in v and "seed" not in v for v in variants)
+    assert [v.split(",")[1] for v in variants] == ["material.bow_wave=0.2", "material.bow_wave=0.3"]
+    assert all(v.startswith("+resolution=qvga,") and "seed" not in v for v in variants)
     whole = next(r for r in data["runs"] if Path(r["path"]) == ok_jobs[1])
     assert whole["rolls"] == 1 and whole["ended"] == "max rolls"
     assert whole["shrink_used"] is False  # the actions were recorded
