@@ -11,14 +11,10 @@ README's table), "max IoU" is the best IoU any run reached.
 from __future__ import annotations
 
 import json
-import math
-from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from dough_framework.experiments import (
     EXPERIMENTS,
@@ -34,6 +30,7 @@ from dough_framework.report_figures import (
     sim_vs_real_figure,
     synthetic_figure,
 )
+from dough_framework.report_findings import findings
 from dough_framework.report_runs import (
     FACTORS,
     Collection,
@@ -42,321 +39,9 @@ from dough_framework.report_runs import (
     RunData,
     collect,
 )
-
-#: Time (s) at which experiment E compares how fast the IoU has grown.
-EARLY_TIME_S = 100.0
+from dough_framework.report_stats import Group, condition_name, fmt, group_runs, rounded
 
 
-def mean_std(values: Iterable[float]) -> tuple[float, float]:
-    """Mean and population standard deviation of the finite values (NaN, NaN if none)."""
-    arr = np.asarray([v for v in values if math.isfinite(v)], dtype=np.float64)
-    if arr.size == 0:
-        return math.nan, math.nan
-    return float(arr.mean()), float(arr.std())
-
-
-def value_at(run: RunData, t: float, series: Callable[[RunData], np.ndarray]) -> float:
-    """A run's series at time ``t`` (linear between iterations, last value after its end)."""
-    y = series(run)
-    ok = ~np.isnan(y)
-    if not ok.any():
-        return math.nan
-    return float(np.interp(t, run.time_s[ok], y[ok]))
-
-
-def _num(value: float) -> float | None:
-    return None if not math.isfinite(value) else round(value, 6)
-
-
-def condition_name(condition: Condition, factors: Sequence[str] = FACTORS) -> str:
-    return " / ".join(label(f, condition.get(f)) for f in factors)
-
-
-@dataclass
-class Group:
-    """The runs of one (source, condition, variant)."""
-
-    source: str
-    condition: Condition
-    variant: str
-    runs: list[RunData] = field(default_factory=list)
-    excluded: list[RunData] = field(default_factory=list)  # D: shrink never executed
-
-    def stat(self, value: Callable[[RunData], float]) -> tuple[float, float]:
-        return mean_std(value(r) for r in self.runs)
-
-    @property
-    def early(self) -> Counter[str]:
-        return Counter(r.end_reason for r in self.runs if r.stopped_early)
-
-    def summary(self) -> dict[str, Any]:
-        """Everything the tables show, as JSON data."""
-        fi, fi_sd = self.stat(lambda r: r.final_iou)
-        inc, inc_sd = self.stat(lambda r: r.final_iou - r.initial_iou)
-        h, h_sd = self.stat(lambda r: r.final_max_height_m * 1000.0)
-        ch, ch_sd = self.stat(lambda r: r.final_chamfer_m * 1000.0)
-        ch0, _ = self.stat(
-            lambda r: (
-                math.nan if r.chamfer_m is None or not r.chamfer_m.size else r.chamfer_m[0] * 1000.0
-            )
-        )
-        rolls = [r.rolls for r in self.runs]
-        best = max((r.max_iou for r in self.runs if math.isfinite(r.max_iou)), default=math.nan)
-        return {
-            "source": self.source,
-            "condition": {f: self.condition.get(f) for f in FACTORS},
-            "variant": self.variant,
-            "runs": len(self.runs),
-            "initial_iou_mean": _num(self.stat(lambda r: r.initial_iou)[0]),
-            "final_iou_mean": _num(fi),
-            "final_iou_std": _num(fi_sd),
-            "max_iou": _num(best),
-            "iou_increase_mean": _num(inc),
-            "iou_increase_std": _num(inc_sd),
-            "final_max_height_mm_mean": _num(h),
-            "final_max_height_mm_std": _num(h_sd),
-            "initial_chamfer_mm_mean": _num(ch0),
-            "final_chamfer_mm_mean": _num(ch),
-            "final_chamfer_mm_std": _num(ch_sd),
-            "rolls_mean": _num(float(np.mean(rolls))) if rolls else None,
-            "rolls_min": min(rolls, default=None),
-            "rolls_max": max(rolls, default=None),
-            "stopped_early": sum(self.early.values()),
-            "stop_reasons": dict(self.early),
-            "shrink_excluded": len(self.excluded),
-            "paths": [str(r.path) for r in self.runs],
-        }
-
-
-def group_runs(runs: Iterable[RunData], experiment: Experiment | None = None) -> list[Group]:
-    """Runs grouped by (source, condition, variant), in a stable order; with
-    ``experiment.shrink_must_fire``, shrink-enabled runs without a shrink are set aside."""
-    groups: dict[tuple[str, Condition, str], Group] = {}
-    for run in runs:
-        key = (run.source, run.condition, run.variant)
-        group = groups.setdefault(key, Group(*key))
-        fired = run.shrink_used
-        if (
-            experiment is not None
-            and experiment.shrink_must_fire
-            and run.condition.shrink != "disabled"
-            and fired is False
-        ):
-            group.excluded.append(run)
-        else:
-            group.runs.append(run)
-    order = {"sim": 0, "real": 1}
-
-    def sort_key(g: Group) -> tuple[Any, ...]:
-        levels = []
-        for f in FACTORS:
-            values = experiment.levels.get(f, ()) if experiment else ()
-            v = g.condition.get(f)
-            levels.append(values.index(v) if v in values else len(values))
-        return (order.get(g.source, 2), *levels, g.condition, g.variant)
-
-    return sorted(groups.values(), key=sort_key)
-
-
-# ---------------------------------------------------------------------- findings
-@dataclass
-class Finding:
-    """One of the paper's findings checked on the runs of one source."""
-
-    claim: str
-    experiment: str
-    source: str
-    holds: bool | None  # None: not enough runs to tell
-    numbers: str
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "claim": self.claim,
-            "experiment": self.experiment,
-            "source": self.source,
-            "holds": self.holds,
-            "numbers": self.numbers,
-        }
-
-
-class _Cells:
-    """Final-IoU (and other) statistics of an experiment's counted runs, by level."""
-
-    def __init__(self, experiment: Experiment, groups: Sequence[Group], source: str) -> None:
-        self.experiment = experiment
-        self.groups = [g for g in groups if g.source == source and not g.variant]
-
-    def runs(self, **levels: str) -> list[RunData]:
-        return [
-            r
-            for g in self.groups
-            if all(g.condition.get(f) == v for f, v in levels.items())
-            for r in g.runs
-        ]
-
-    def mean(self, value: Callable[[RunData], float], **levels: str) -> float:
-        return mean_std(value(r) for r in self.runs(**levels))[0]
-
-
-def _final(r: RunData) -> float:
-    return r.final_iou
-
-
-def _fmt(v: float, digits: int = 3) -> str:
-    return "n/a" if not math.isfinite(v) else f"{v:.{digits}f}"
-
-
-def _all_finite(values: Iterable[float]) -> bool:
-    vals = list(values)
-    return bool(vals) and all(math.isfinite(v) for v in vals)
-
-
-def findings(experiment_groups: dict[str, list[Group]], sources: Sequence[str]) -> list[Finding]:
-    """The paper's findings (METHOD.md) checked on each source's runs."""
-    out: list[Finding] = []
-    by_name = {e.name: e for e in EXPERIMENTS}
-    for source in sources:
-        cells = {n: _Cells(by_name[n], experiment_groups.get(n, []), source) for n in by_name}
-        checked = [
-            _highest_point_wins(cells["B"], source),
-            _current_beats_target(cells["C"], source),
-            _shrink_lowers_iou(cells["D"], source),
-            _play_doh_easier(cells["A"], source),
-            _sand_unstable(cells["A"], source),
-            _small_targets_faster(cells["E"], source),
-            _best_iou(cells["E"], source),
-        ]
-        out += [f for f in checked if any(g.runs or g.excluded for g in cells[f.experiment].groups)]
-    return out
-
-
-def _highest_point_wins(c: _Cells, source: str) -> Finding:
-    parts, verdicts = [], []
-    for material in ("play_doh", "plasticine"):
-        m = {
-            s: c.mean(_final, material=material, start_point=s)
-            for s in ("centroid_2d", "centroid_3d", "highest_point")
-        }
-        if not _all_finite(m.values()):
-            continue
-        verdicts.append(m["highest_point"] > max(m["centroid_2d"], m["centroid_3d"]))
-        parts.append(
-            f"{label('material', material)}: HP {_fmt(m['highest_point'])}, "
-            f"C2D {_fmt(m['centroid_2d'])}, C3D {_fmt(m['centroid_3d'])}"
-        )
-    return Finding(
-        "Highest-Point beats the 2-D/3-D centroids (final IoU)",
-        "B",
-        source,
-        all(verdicts) if verdicts else None,
-        "; ".join(parts) or "no complete start-method comparison",
-    )
-
-
-def _current_beats_target(c: _Cells, source: str) -> Finding:
-    cur, tgt = c.mean(_final, end_point="current"), c.mean(_final, end_point="target")
-    t_late = EARLY_TIME_S * 2.0
-    cur_l = c.mean(lambda r: value_at(r, t_late, lambda x: x.iou), end_point="current")
-    tgt_l = c.mean(lambda r: value_at(r, t_late, lambda x: x.iou), end_point="target")
-    holds = cur > tgt if _all_finite((cur, tgt)) else None
-    return Finding(
-        "Current beats Target (especially late in a run)",
-        "C",
-        source,
-        holds,
-        f"final IoU Current {_fmt(cur)} vs Target {_fmt(tgt)}; at {t_late:.0f} s "
-        f"{_fmt(cur_l)} vs {_fmt(tgt_l)}",
-    )
-
-
-def _shrink_lowers_iou(c: _Cells, source: str) -> Finding:
-    base = c.mean(_final, shrink="disabled")
-    parts, verdicts = [f"disabled {_fmt(base)}"], []
-    for kind in ("forward", "side"):
-        runs = c.runs(shrink=kind)
-        v = mean_std(r.final_iou for r in runs)[0]
-        excluded = sum(len(g.excluded) for g in c.groups if g.condition.shrink == kind)
-        parts.append(f"{kind} {_fmt(v)} ({len(runs)} runs with a shrink, {excluded} without)")
-        if math.isfinite(v) and math.isfinite(base):
-            verdicts.append(v < base)
-    return Finding(
-        "Shrinking as designed lowers IoU (runs where shrink fired)",
-        "D",
-        source,
-        all(verdicts) if verdicts else None,
-        "; ".join(parts),
-    )
-
-
-def _play_doh_easier(c: _Cells, source: str) -> Finding:
-    parts, verdicts = [], []
-    for start in ("centroid_2d", "centroid_3d", "highest_point"):
-        pd = c.mean(_final, material="play_doh", start_point=start)
-        pl = c.mean(_final, material="plasticine", start_point=start)
-        if _all_finite((pd, pl)):
-            verdicts.append(pd > pl)
-            parts.append(
-                f"{label('start_point', start)}: Play-Doh {_fmt(pd)} vs plasticine {_fmt(pl)}"
-            )
-    return Finding(
-        "Play-Doh is easier than plasticine (final IoU)",
-        "A",
-        source,
-        all(verdicts) if verdicts else None,
-        "; ".join(parts) or "no Play-Doh/plasticine pair",
-    )
-
-
-def _sand_unstable(c: _Cells, source: str) -> Finding:
-    sand = c.runs(material="kinetic_sand")
-    early = [r for r in sand if r.stopped_early]
-    other = [r for r in c.runs() if r.condition.material != "kinetic_sand"]
-    sd_sand = mean_std(r.final_iou for r in sand)[1]
-    sd_other = mean_std(r.final_iou for r in other)[1]
-    rolls = mean_std(float(r.rolls) for r in sand)[0]
-    return Finding(
-        "Kinetic sand is unstable (runs stop early: the sand breaks apart)",
-        "A",
-        source,
-        (2 * len(early) > len(sand)) if sand else None,
-        f"{len(early)} of {len(sand)} kinetic-sand runs stopped early "
-        f"(mean {_fmt(rolls, 1)} rolls); final-IoU std {_fmt(sd_sand)} "
-        f"vs {_fmt(sd_other)} for the doughs",
-    )
-
-
-def _small_targets_faster(c: _Cells, source: str) -> Finding:
-    def increase(r: RunData) -> float:
-        return value_at(r, EARLY_TIME_S, lambda x: x.iou) - r.initial_iou
-
-    early = [c.mean(increase, target=t) for t in ("t3_5", "t4_0", "t4_5")]
-    final = [
-        c.mean(lambda r: r.final_iou - r.initial_iou, target=t) for t in ("t3_5", "t4_0", "t4_5")
-    ]
-    holds = (early[0] > early[1] > early[2]) if _all_finite(early) else None
-    return Finding(
-        f"Smaller targets gain IoU faster (increase after {EARLY_TIME_S:.0f} s)",
-        "E",
-        source,
-        holds,
-        f"T3.5 / T4.0 / T4.5: after {EARLY_TIME_S:.0f} s "
-        f"+{' / +'.join(_fmt(v) for v in early)}; final +{' / +'.join(_fmt(v) for v in final)}",
-    )
-
-
-def _best_iou(c: _Cells, source: str) -> Finding:
-    runs = c.runs(target="t3_5")
-    best = max((r.max_iou for r in runs if math.isfinite(r.max_iou)), default=math.nan)
-    return Finding(
-        "Best run IoU reaches 0.90 (T3.5)",
-        "E",
-        source,
-        (best >= 0.90) if math.isfinite(best) else None,
-        f"best IoU of {len(runs)} T3.5 runs: {_fmt(best)}",
-    )
-
-
-# ---------------------------------------------------------------------- markdown
 def _pm(mean: float | None, std: float | None, digits: int = 3) -> str:
     if mean is None:
         return "–"
@@ -613,9 +298,9 @@ def build_report(
                 r.source,
                 condition_name(r.condition) + (f" [{r.variant}]" if r.variant else ""),
                 "–" if r.seed is None else str(r.seed),
-                _fmt(r.initial_iou),
-                _fmt(r.final_iou),
-                _fmt(r.final_max_height_m * 1000.0, 1),
+                fmt(r.initial_iou),
+                fmt(r.final_iou),
+                fmt(r.final_max_height_m * 1000.0, 1),
                 str(r.rolls),
                 r.end_reason,
             ]
@@ -713,11 +398,11 @@ def _run_json(r: RunData) -> dict[str, Any]:
         "variant": r.variant,
         "seed": r.seed,
         "sweep": r.sweep,
-        "initial_iou": _num(r.initial_iou),
-        "final_iou": _num(r.final_iou),
-        "max_iou": _num(r.max_iou),
-        "final_max_height_m": _num(r.final_max_height_m),
-        "final_chamfer_m": _num(r.final_chamfer_m),
+        "initial_iou": rounded(r.initial_iou),
+        "final_iou": rounded(r.final_iou),
+        "max_iou": rounded(r.max_iou),
+        "final_max_height_m": rounded(r.final_max_height_m),
+        "final_chamfer_m": rounded(r.final_chamfer_m),
         "rolls": r.rolls,
         "ended": r.end_reason,
         "stopped_early": r.stopped_early,

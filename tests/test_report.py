@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from dough_framework.logs import LogWriter
-from dough_framework.report import build_report, mean_std
+from dough_framework.report import build_report
 from dough_framework.report_runs import ReportError, target_from_radius
+from dough_framework.report_stats import mean_std
 from dough_framework.types import IterationRecord, Metrics
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"
