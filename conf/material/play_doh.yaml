@@ -1,4 +1,8 @@
-# play_doh: prior values (docs/SIMULATOR.md); not yet calibrated.
+# play_doh: calibrated by `dough calibrate` against the real exp01 logs.
+# Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
+# The other fields are priors (docs/SIMULATOR.md).
+# Fit error (mean curves of all start methods, seeds [0, 1, 2]):
+# IoU RMSE 0.039, max height RMSE 2.08 mm.
 defaults:
   - base
   - _self_
@@ -8,19 +12,24 @@ color_bgr:
 - 51.0
 - 79.0
 - 16.0
-flow_stress_pa: 5000.0
-rolling_stress_factor: 4.0
-sink_slope: 0.1
+flow_stress_pa: 5360.0
+rolling_stress_factor: 3.737
+sink_slope: 0.1401
 relax_angle_deg: 80.0
 cohesion_m: 0.0
-bow_wave: 0.5
+bow_wave: 0.5058
 spring_back: 0.02
 crack_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
 fit:
-  fitted: []
-  data: ''
-  iou_rmse: null
-  max_height_rmse_mm: null
-  evaluations: 0
+  fitted:
+  - flow_stress_pa
+  - rolling_stress_factor
+  - sink_slope
+  - bow_wave
+  data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
+    sim N = 3
+  iou_rmse: 0.0386
+  max_height_rmse_mm: 2.084
+  evaluations: 30

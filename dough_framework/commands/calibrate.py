@@ -19,6 +19,7 @@ from typing import Any
 from dough_framework.errors import ConfigError
 from dough_framework.sim.calibration import (
     FIT_FIELDS,
+    VALIDATION,
     Simulator,
     fit_error,
     fit_material,
@@ -70,6 +71,11 @@ def add_parser(sub: Any) -> None:
         action="store_true",
         help="no search: score the presets as they are (and record the errors)",
     )
+    parser.add_argument(
+        "--validate",
+        action="store_true",
+        help="then run the paper's other Play-Doh conditions (experiments C, E) and compare",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print, do not write the presets")
     parser.set_defaults(func=run)
 
@@ -90,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         for name in names:
             _calibrate(name, args, fitting, reporting)
+        if args.validate:
+            _validate(reporting)
     finally:
         fitting.close()
         reporting.close()
@@ -130,10 +138,24 @@ def _calibrate(
         return
     header = (
         f"{name}: calibrated by `dough calibrate` against the real exp01 logs.\n"
-        f"Fitted: {', '.join(fields)}; the other fields are priors (docs/SIMULATOR.md).\n"
-        f"Fit error (mean curves, all start methods, seeds {args.report_seeds}): "
+        f"Fitted: {', '.join(fields)}.\n"
+        "The other fields are priors (docs/SIMULATOR.md).\n"
+        f"Fit error (mean curves of all start methods, seeds {args.report_seeds}):\n"
         f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm."
     )
     path = MATERIAL_DIR / f"{name}.yaml"
     path.write_text(material_yaml(fitted, header))
     print(f"{name}: wrote {path}")
+
+
+def _validate(simulator: Simulator) -> None:
+    """Experiments E and C of the paper with the Play-Doh preset (not used for fitting)."""
+    curves = simulator.conditions(load_material("play_doh"), VALIDATION)
+    print("validation (Play-Doh, Highest-Point; paper: smaller targets gain IoU faster,")
+    print("best run above 0.90 at T3.5; Current beats Target at T4.5, especially late):")
+    for label, c in curves.items():
+        print(
+            f"  {label:15s} IoU {c.iou[0]:.3f} -> {c.iou[-1]:.3f} (gain {c.iou[-1] - c.iou[0]:+.3f}"
+            f", after 10 rolls {c.iou[min(10, len(c.iou) - 1)] - c.iou[0]:+.3f}), "
+            f"max height {c.max_height_mm[0]:.1f} -> {c.max_height_mm[-1]:.1f} mm"
+        )

@@ -127,20 +127,38 @@ def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) 
 
 
 # ---------------------------------------------------------------------- simulation
-def _episode(job: tuple[dict[str, Any], str, int, int | None]) -> tuple[FloatArray, FloatArray]:
+#: The exp01 condition of a start method (what the real logs of experiments A/B ran).
+EXP01 = ("end_point=target", "shrink=disabled", "target=t4_0")
+
+#: Conditions of the paper outside exp01, for validation (Play-Doh, Highest-Point):
+#: experiment E (target sizes: smaller targets gain IoU faster; best run above 0.90)
+#: and C (end point Current beats Target at T4.5, especially late).
+VALIDATION: dict[str, tuple[str, ...]] = {
+    "E T3.5": ("start_point=highest_point", "end_point=target", "shrink=disabled", "target=t3_5"),
+    "E T4.0": ("start_point=highest_point", "end_point=target", "shrink=disabled", "target=t4_0"),
+    "E T4.5": ("start_point=highest_point", "end_point=target", "shrink=disabled", "target=t4_5"),
+    "C current T4.5": (
+        "start_point=highest_point",
+        "end_point=current",
+        "shrink=disabled",
+        "target=t4_5",
+    ),
+}
+
+
+def _episode(
+    job: tuple[dict[str, Any], tuple[str, ...], int, int | None],
+) -> tuple[FloatArray, FloatArray]:
     """One closed-loop run through the kernel: (IoU, max height mm) per iteration."""
     from dough_framework.app import compose_config
     from dough_framework.kernel import run_episode
     from dough_framework.plugin_manager import build_plugin_manager
 
-    material, start, seed, max_rolls = job
+    material, condition, seed, max_rolls = job
     pm = _plugin_manager(build_plugin_manager)
     overrides = [
         f"material={material['name']}",
-        f"start_point={start}",
-        "end_point=target",
-        "shrink=disabled",
-        "target=t4_0",
+        *condition,
         "sensor=sim",
         "actuator=sim",
         "observers=[]",
@@ -179,12 +197,23 @@ class Simulator:
         self._pool = ProcessPoolExecutor(jobs) if jobs > 1 else None
 
     def curves(self, material: MaterialParams, starts: Sequence[str]) -> dict[str, Curves]:
+        """The exp01 condition of every start method."""
+        return self.conditions(material, {s: (f"start_point={s}", *EXP01) for s in starts})
+
+    def conditions(
+        self, material: MaterialParams, conditions: dict[str, tuple[str, ...]]
+    ) -> dict[str, Curves]:
+        """Mean curves over the seeds of each condition (label -> config overrides)."""
         data = dataclasses.asdict(material)
-        jobs = [(data, start, seed, self.max_rolls) for start in starts for seed in self.seeds]
+        jobs = [
+            (data, overrides, seed, self.max_rolls)
+            for overrides in conditions.values()
+            for seed in self.seeds
+        ]
         runs = list(self._pool.map(_episode, jobs)) if self._pool else [_episode(j) for j in jobs]
         per = len(self.seeds)
         return {
-            start: _mean_curves(runs[k * per : (k + 1) * per]) for k, start in enumerate(starts)
+            label: _mean_curves(runs[k * per : (k + 1) * per]) for k, label in enumerate(conditions)
         }
 
     def close(self) -> None:

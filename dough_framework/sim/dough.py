@@ -1,4 +1,4 @@
-"""One stroke of the rolling pin over the height field (displace, re-deposit, relax).
+"""One stroke of the rolling pin over the height field (press, displace, re-deposit, relax).
 
 The pin is a cylinder of radius R and length L with rounded ends. Its axis lies across
 the motion (rolling, Forward-Shrink) or along it (Side-Shrink). At a point ``(s_r,
@@ -8,21 +8,29 @@ of each end. A stroke sweeps the pin from S to E in sub-steps of at most half a 
 per sub-step:
 
 1. Press: the pin-bottom height ``z_b`` is where the compliant arm and the dough's
-   resistance balance (:mod:`dough_framework.sim.press`); the pin rides up over thick
-   dough and sinks where the contact shrinks (e.g. at the dough's edge).
+   resistance balance (:mod:`dough_framework.sim.press`). At S (the slow descent and
+   wait) the balance uses ``flow_stress_pa``; while rolling the dough resists
+   ``rolling_stress_factor`` times more (a viscoplastic dough is stiffer at the roll's
+   strain rate) and the pin can sink at most ``sink_slope`` per unit of travel (the
+   dough flows away at a finite rate), so it rides up over thick dough at once but
+   glides off the dough's edge instead of diving to the plate.
 2. Displace: every cell above the underside loses its penetration.
 3. Re-deposit: a ``bow_wave`` fraction of each lane's removed volume (lanes run along
-   the motion) is spread over that lane's cells just ahead of the contact line; the
-   rest goes to the nearest cell not in contact (one Euclidean distance transform with
-   indices), with exact scatter-adds.
-4. Relax: one sweep of slope relaxation (:mod:`dough_framework.sim.relax`) with the
-   contact cells frozen.
+   the motion), and all of what the rear half removed, is put on the lane's cells just
+   ahead of the contact line; the rest goes to the nearest cell that is free (not in
+   contact and, while rolling, neither under the rear half nor beyond the pin's ends:
+   one Euclidean distance transform with indices), with exact scatter-adds. Each
+   sub-step's deposit is smeared over 7 x 7 cells of free plate and dough
+   (a conservative masked box filter): the plastic zone is wider than one cell.
+4. Relax: every fourth sub-step, one sweep of slope relaxation
+   (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen.
 
 After the sweep: elastic spring-back of the rolled strip (volume taken back from the
-cells that gained), then for crumbly materials tearing of layers thinned below
+cells that gained), then for crumbly materials tearing of moved layers thinner than
 ``crack_thickness_m`` and material sticking to the pin (dropped near E), and a final
-relaxation. All work happens in the bounding box of the pin's path. Every operation
-moves volume between cells, so the total is conserved to round-off.
+relaxation of the moved material (the untouched moulded walls keep their shape). All
+work happens in the bounding box of the pin's path. Every operation moves volume
+between cells, so the total is conserved to round-off.
 """
 
 from __future__ import annotations
@@ -120,10 +128,13 @@ def _scatter(h: FloatArray, flat_index: IntArray, amount: FloatArray) -> None:
 def _spread(amount: FloatArray, free: BoolArray) -> FloatArray:
     """Smear deposits over ``_SPREAD`` x ``_SPREAD`` neighbourhoods of free cells only,
     conserving their sum exactly: ``free * K(amount / K(free))`` for a symmetric box
-    kernel K (sum_i free_i (K q)_i = sum_j q_j (K free)_j = sum_j amount_j)."""
+    kernel K (sum_i free_i (K q)_i = sum_j q_j (K free)_j = sum_j amount_j wherever
+    K free > 0)."""
     weight = _box(free.astype(np.float64))
-    q = np.divide(amount, weight, out=np.zeros_like(amount), where=weight > 0.0)
-    return np.where(free, _box(q), 0.0)
+    reach = weight > 0.0
+    q = np.divide(amount, weight, out=np.zeros_like(amount), where=reach)
+    # (amounts with no free cell within reach stay where they are)
+    return np.where(free, _box(q), 0.0) + np.where(reach, 0.0, amount)
 
 
 def _box(values: FloatArray) -> FloatArray:
@@ -245,7 +256,11 @@ class DoughPhysics:
             displaced += float(e.sum()) * cell_area
             box = (slice(i0 + a0, i0 + a1), slice(j0 + b0, j0 + b1))
             s_u = s_u0[box] - t
-            rear = (s_u < 0.0) & np.isfinite(gc) if k > 0 else np.zeros_like(cc)
+            if k > 0:  # rolling: the strip behind and the plate beyond the pin's ends
+                beyond = np.abs(s_a0[box] - t * ua) >= 0.5 * pin.length
+                rear = ((s_u < 0.0) & np.isfinite(gc)) | beyond
+            else:
+                rear = np.zeros_like(cc)
             self._deposit(hc, e, cc, rear, s_u, lanes[box], n_lanes)
             if k % _RELAX_EVERY == 0:  # the material the pin moved settles; the rest stays
                 still = cc | (hc == before[box])
@@ -290,14 +305,17 @@ class DoughPhysics:
         Each lane's bow wave (a ``bow_wave`` fraction of what the front half of the pin
         removed, and everything the rear half removed: the strip behind has just been
         rolled flat) is spread over the lane's cells just ahead of the contact line; the
-        rest goes onto the nearest cell that is neither in contact nor under the rear
-        half of the pin. Lanes without a free cell ahead send their bow wave there too.
+        rest goes onto the nearest cell that is not ``rear`` (while rolling: under the
+        rear half of the pin or beyond its ends, so that rolling is plane strain and no
+        ridge grows along the pin's ends) nor in contact. Lanes without a free cell
+        ahead send their bow wave there too.
         """
         c_lanes = lanes[contact]
         c_rear = rear[contact]
         bow = np.where(c_rear, 1.0, self.material.bow_wave)
         removed = e[contact]
-        front = _dilate8(contact) & ~contact & (s_u > 0.0)
+        blocked = contact | rear
+        front = _dilate8(contact) & ~blocked & (s_u > 0.0)
         front_lanes = lanes[front]
         lane_cells = np.bincount(front_lanes, minlength=n_lanes)
         has_front = (lane_cells > 0)[c_lanes]
@@ -306,7 +324,6 @@ class DoughPhysics:
         share = np.divide(lane_volume, lane_cells, out=np.zeros(n_lanes), where=lane_cells > 0)
         add = np.zeros_like(hs)
         add[front] = share[front_lanes]
-        blocked = contact | rear
         target = distance_transform_edt(blocked, return_distances=False, return_indices=True)
         width = hs.shape[1]
         _scatter(add, target[0][contact] * width + target[1][contact], removed - ahead)
