@@ -17,10 +17,11 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
+import dough_framework.conf
 from dough_framework.errors import ConfigError
 
-#: The folder of the shipped presets (``dough_framework.conf`` maps onto ``conf/``).
-MATERIAL_DIR = Path(__file__).resolve().parents[1].parent / "conf" / "material"
+#: The folder of the shipped presets (the package ``dough_framework.conf`` is ``conf/``).
+MATERIAL_DIR = Path(dough_framework.conf.__file__).resolve().parent / "material"
 
 
 @dataclass
