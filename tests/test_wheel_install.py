@@ -69,6 +69,8 @@ def test_short_run_with_the_example_start_point(fresh_venv: Path, tmp_path: Path
         fresh_venv / "bin" / "dough",
         "run",
         "start_point=jittered_highest",
+        "material=plasticine",  # YAML presets come from the installed package
+        "target=t3_5",
         "max_rolls=2",
         f"hydra.run.dir={tmp_path / 'run'}",
         cwd=tmp_path,
