@@ -10,7 +10,9 @@ from pathlib import Path
 DOUGH = [sys.executable, "-m", "dough_framework.cli"]
 
 
-def _dough(*args: str, cwd: Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+def _dough(
+    *args: str, cwd: Path, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [*DOUGH, *args], cwd=cwd, capture_output=True, text=True, timeout=300, env=env
     )
@@ -29,7 +31,10 @@ def test_plugins_lists_every_kind(tmp_path: Path) -> None:
         ("rig", "original"),
         ("observers", "progress"),
     ]:
-        assert any(line.split()[:2] == [kind, name] for line in proc.stdout.splitlines()), (kind, name)
+        assert any(line.split()[:2] == [kind, name] for line in proc.stdout.splitlines()), (
+            kind,
+            name,
+        )
     assert "warning" not in proc.stderr
 
 
@@ -48,7 +53,11 @@ def test_wrong_param_type_names_the_key(tmp_path: Path) -> None:
 
 def test_short_run_prints_one_line_per_iteration(tmp_path: Path) -> None:
     proc = _dough(
-        "run", "max_rolls=2", "observers=[progress]", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path
+        "run",
+        "max_rolls=2",
+        "observers=[progress]",
+        f"hydra.run.dir={tmp_path / 'run'}",
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     lines = [line for line in proc.stdout.splitlines() if line.startswith("iter")]

@@ -34,7 +34,17 @@ def fresh_venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("wheel")
     pip = [sys.executable, "-m", "pip"]
     for project in (ROOT, ROOT / "examples" / "dough-example-plugin"):
-        _sh(*pip, "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", tmp / "dist", project, cwd=tmp)
+        _sh(
+            *pip,
+            "wheel",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            tmp / "dist",
+            project,
+            cwd=tmp,
+        )
     venv = tmp / "venv"
     _sh(sys.executable, "-m", "venv", "--without-pip", venv, cwd=tmp)
     py = venv / "bin" / "python"
@@ -49,7 +59,8 @@ def test_installed_package_is_not_the_source_tree(fresh_venv: Path, tmp_path: Pa
     out = _sh(
         fresh_venv / "bin" / "python",
         "-c",
-        "import dough_framework.conf as c, dough_framework.plugins as p; print(c.__file__); print(p.__file__)",
+        "import dough_framework.conf as c, dough_framework.plugins as p;"
+        "print(c.__file__); print(p.__file__)",
         cwd=tmp_path,
     )
     assert str(ROOT) not in out and str(fresh_venv) in out
