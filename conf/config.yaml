@@ -12,6 +12,9 @@ defaults:
   - material: play_doh
   - observers: [progress, recorder, report]
   - _self_
+  - experiment: null                        # experiment=A..G (after _self_: it sets the sweep dir)
+  - override hydra/launcher: local          # sweeps run in parallel, one job per core
+  - override hydra/callbacks: sweep_progress
 
 hydra:
   run:

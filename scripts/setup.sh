@@ -25,7 +25,7 @@ stamp=".venv/.dough-installed-$(cat pyproject.toml | sha256sum | cut -c1-16)"
 if [ ! -f "$stamp" ]; then
   echo "setup: installing dough_framework and its dependencies into .venv"
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[dev]"
+  .venv/bin/python -m pip install -q -e ".[dev,ray,slurm]"
   rm -f .venv/.dough-installed-*
   touch "$stamp"
 fi
