@@ -26,6 +26,7 @@ COMMANDS: tuple[str, ...] = (
     "replay",
     "import_original",
     "report",
+    "sweep_status",
     "tactile",
 )
 

@@ -5,7 +5,7 @@ enable it). When a job ends it writes ``job_status.json`` into the job's folder 
 prints one status line; the state of a sweep is always read back from its folder, so
 the same line is available from another terminal while the sweep runs::
 
-    python -m dough_framework.sweep_progress outputs/experiments/A/<time>
+    dough sweep-status outputs/experiments/A/<time>
 
 A job folder is one with Hydra's ``.hydra/`` inside. It is *failed* when its status
 says so or it holds ``error.txt`` (the app writes it for a run that raised), *done*
@@ -217,14 +217,9 @@ class SweepProgress(Callback):
                 self._print(f"  failed: {job.path.name}: {job.error}")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m dough_framework.sweep_progress DIR [DIR ...]``: print status lines."""
-    args = list(sys.argv[1:] if argv is None else argv)
-    if not args:
-        print("usage: python -m dough_framework.sweep_progress SWEEP_DIR [...]", file=sys.stderr)
-        return 2
-    for arg in args:
-        path = Path(arg)
+def status(paths: Sequence[Path]) -> int:
+    """Print the status line of each sweep folder and every job not done; 2 on a bad path."""
+    for path in paths:
         if not (path / "multirun.yaml").is_file():
             print(f"{path}: no multirun.yaml; give a sweep folder", file=sys.stderr)
             return 2
@@ -235,7 +230,3 @@ def main(argv: Sequence[str] | None = None) -> int:
                 detail = f": {job.error}" if job.error else ""
                 print(f"  {job.state}: {job.path.relative_to(path)}{detail}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

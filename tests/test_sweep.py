@@ -54,6 +54,9 @@ def test_sweep_with_a_failing_run_finishes_and_reports_it(tmp_path: Path) -> Non
     (failed,) = [j for j in state.jobs if j.state == "failed"]
     assert "bow_wave=1.5" in failed.path.name and "bow_wave" in (failed.error or "")
     assert "3/3 finished, 1 failed, 0 running, 0 waiting" in proc.stderr
+    status = _dough("sweep-status", str(sweep))
+    assert status.returncode == 0 and "3/3 finished, 1 failed" in status.stdout
+    assert "failed: " in status.stdout and "bow_wave=1.5" in status.stdout
 
     # a foreign file beside the runs, and one run's recording cut in half
     (sweep / "notes.bin").write_bytes(b"\x00\x01 not a run")
