@@ -76,20 +76,30 @@ def episodes(
     return out
 
 
-def replays(path: Path, pm: DoughPluginManager, repeat: int) -> tuple[float, float, int]:
-    """CPU seconds (one core) of reading ``path`` and of ``dough replay --check`` on
-    it, and the number of divergences."""
+def replays(path: Path, pm: DoughPluginManager, repeat: int) -> dict[str, Any]:
+    """CPU seconds (one core) of reading ``path`` (everything; what a replay reads;
+    records only, as ``dough report`` does) and of ``dough replay --check`` on it, and
+    the number of divergences."""
     if hasattr(os, "sched_setaffinity"):  # one core for every thread of the process
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    reads, checks, diverged = [], [], 0
+    reads: dict[str, dict[str, bool]] = {
+        "full": {},
+        "replay": {"observations": False},
+        "records": {"frames": False, "observations": False},
+    }
+    times: dict[str, list[float]] = {name: [] for name in [*reads, "check"]}
+    diverged = 0
     for _ in range(repeat):
-        t0 = time.process_time()
-        read_recording(path)
-        reads.append(time.process_time() - t0)
+        for name, parts in reads.items():
+            t0 = time.process_time()
+            read_recording(path, **parts)
+            times[name].append(time.process_time() - t0)
         t0 = time.process_time()
         diverged = len(check_replay(path, pm).divergences)
-        checks.append(time.process_time() - t0)
-    return statistics.median(reads), statistics.median(checks), diverged
+        times["check"].append(time.process_time() - t0)
+    out: dict[str, Any] = {name: statistics.median(v) for name, v in times.items()}
+    out["diverged"] = diverged
+    return out
 
 
 def main() -> None:
@@ -107,7 +117,7 @@ def main() -> None:
         ep = episodes(config, pm, args.repeat, Path(tmp), args.compression)
         path = Path(tmp) / "on0" / "recording.mcap"
         size = path.stat().st_size
-        t_read, t_check, diverged = replays(path, pm, args.repeat)
+        rp = replays(path, pm, args.repeat)
     n = len(ep["result"].records)
     wall = {k: statistics.median(v) for k, v in ep["wall"].items()}
     cpu = {k: statistics.median(v) for k, v in ep["cpu"].items()}
@@ -125,13 +135,16 @@ def main() -> None:
     print(
         f"  loop in recorder hooks {hooks:7.2f} s: {100 * hooks / wall['on']:.1f} % of the episode"
     )
-    print(f"read (one core)          {t_read:7.3f} s ({n / t_read:5.0f} iterations/s)")
+    t_read, t_check = rp["replay"], rp["check"]
+    print(f"read all (one core)      {rp['full']:7.3f} s ({n / rp['full']:5.0f} iterations/s)")
+    print(f"read for replay          {t_read:7.3f} s ({n / t_read:5.0f} iterations/s)")
+    print(f"read records only        {rp['records']:7.3f} s")
     print(
         f"replay --check (1 core)  {t_check:7.3f} s ({n / t_check:5.0f} iterations/s with reading, "
     )
     print(
         f"                         {n / (t_check - t_read):5.0f} iterations/s without); "
-        f"{diverged} divergences"
+        f"{rp['diverged']} divergences"
     )
     print(f"recording size           {size / 1e6:7.2f} MB ({size / n / 1e3:.1f} kB/iteration)")
 

@@ -96,12 +96,13 @@ def image_from_message(msg: RawImage) -> UInt8Array | UInt16Array:
         raise ValueError(f"image encoding {msg.encoding!r} is not rgb8 or 16UC1")
     dtype, channels = layouts[msg.encoding]
     row = msg.width * channels * dtype.itemsize
-    if msg.step != row or len(msg.data) != row * msg.height:
+    data = msg.data  # a copy on every access
+    if msg.step != row or len(data) != row * msg.height:
         raise ValueError(
             f"{msg.encoding} image of {msg.width}x{msg.height} has step {msg.step} and "
-            f"{len(msg.data)} bytes; expected step {row} and {row * msg.height} bytes"
+            f"{len(data)} bytes; expected step {row} and {row * msg.height} bytes"
         )
-    flat = np.frombuffer(msg.data, dtype=dtype)
+    flat = np.frombuffer(data, dtype=dtype)
     if channels == 3:
         bgr = cv2.cvtColor(flat.reshape(msg.height, msg.width, 3), cv2.COLOR_RGB2BGR)
         return np.asarray(bgr, dtype=np.uint8)

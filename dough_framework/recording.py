@@ -17,24 +17,30 @@ executes anything named in the file.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import os
 import struct
 import warnings
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, get_args
 
+import lz4.frame
 import numpy as np
+import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, InvalidMagic, RecordLengthLimitExceeded
-from mcap.records import Channel, Chunk, Footer, Header, Message, Metadata
-from mcap.stream_reader import StreamReader, breakup_chunk
-from mcap.writer import CompressionType, Writer
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata
+from mcap.stream_reader import StreamReader
 
 from dough_framework import foxglove_msgs as fx
 from dough_framework.errors import ConfigError, RecordingError
+from dough_framework.mcap_writer import COMPRESSIONS, ChunkWriter
 from dough_framework.types import (
     ActionKind,
     Frame,
@@ -93,6 +99,15 @@ _JSON_TOPICS: dict[str, str] = {
     Topic.END: "dough.End",
 }
 
+
+#: What ``read_recording(frames=..., observations=...)`` reads: records are always read.
+RECORD_TOPICS = frozenset(
+    {Topic.RUN, Topic.TARGET, Topic.METRICS, Topic.PLAN, Topic.ROLL, Topic.END}
+)
+FRAME_TOPICS = frozenset(
+    {Topic.FRAME, Topic.COLOR, Topic.DEPTH, Topic.CALIBRATION, Topic.TF, Topic.POINTS}
+)
+OBSERVATION_TOPICS = frozenset({Topic.OBSERVATION, Topic.CLOUD})
 
 ACTION_KINDS: tuple[str, ...] = get_args(ActionKind)
 
@@ -204,49 +219,43 @@ def plugin_list(pm: Any) -> list[dict[str, str]]:
 
 
 # ------------------------------------------------------------------ writer
-_COMPRESSION = {
-    "zstd": CompressionType.ZSTD,
-    "lz4": CompressionType.LZ4,
-    "none": CompressionType.NONE,
-}
+#: zstd level of the chunks: the noisy colour frame costs ~3.5 ms at level 1 and ~5 ms
+#: at the default 3 for 5 % fewer bytes; depth and JSON compress well at any level.
+ZSTD_LEVEL = 1
 
 
 class RecordingWriter:
-    """Writes one recording; call :meth:`end_chunk` after each iteration and
-    :meth:`close` at the end (a file that is never closed still reads back).
+    """Writes one recording; call :meth:`end_chunk` after each frame, after each plan
+    and after each roll (frames and records in separate chunks, so a reader can skip
+    the frames) and :meth:`close` at the end (a file that is never closed still reads
+    back).
 
     ``fsync`` also forces each iteration to disk (survives power loss, not only a
     killed process). ``compression`` is ``"zstd"``, ``"lz4"`` or ``"none"``.
     """
 
     def __init__(self, path: Path, compression: str = "zstd", fsync: bool = False) -> None:
-        if compression not in _COMPRESSION:
+        if compression not in COMPRESSIONS:
             raise ConfigError(f"compression {compression!r} unknown; use zstd, lz4 or none")
         self.path = path
         self._fsync = fsync
         self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
-        self._mcap = Writer(
-            self._stream,
-            chunk_size=1 << 40,  # chunks end only at iteration boundaries
-            compression=_COMPRESSION[compression],
-            enable_crcs=True,
-        )
+        self._mcap = ChunkWriter(self._stream, compression, ZSTD_LEVEL)
         self._mcap.start(profile=PROFILE, library=f"dough_framework recording v{FORMAT_VERSION}")
         self._mcap.add_metadata(METADATA_NAME, {"format_version": str(FORMAT_VERSION)})
         self._channels: dict[str, int] = {}
         self._sequence: dict[str, int] = {}
         schema_ids: dict[str, int] = {}
         for name, cls in fx.SCHEMAS.items():
-            schema_ids[name] = self._mcap.register_schema(
-                name, "protobuf", fx.file_descriptor_set(cls)
-            )
+            schema_ids[name] = self._mcap.add_schema(name, "protobuf", fx.file_descriptor_set(cls))
         for topic, name in _PROTOBUF_TOPICS.items():
-            self._channels[topic] = self._mcap.register_channel(topic, "protobuf", schema_ids[name])
+            self._channels[topic] = self._mcap.add_channel(topic, "protobuf", schema_ids[name])
         for topic, name in _JSON_TOPICS.items():
             schema = dumps({"title": name, "type": "object"})
-            sid = self._mcap.register_schema(name, "jsonschema", schema)
-            self._channels[topic] = self._mcap.register_channel(topic, "json", sid)
+            sid = self._mcap.add_schema(name, "jsonschema", schema)
+            self._channels[topic] = self._mcap.add_channel(topic, "json", sid)
         self._last_ns = 0
+        self._tf: tuple[bytes, Any] | None = None  # extrinsic -> its message (mostly fixed)
         self.closed = False
 
     def _write(self, topic: str, data: bytes, time_ns: int) -> None:
@@ -266,6 +275,7 @@ class RecordingWriter:
             {"format_version": FORMAT_VERSION, "seed": seed, "config": config, "plugins": plugins},
             0.0,
         )
+        self.end_chunk()  # a chunk of its own: a records-only reader skips every frame
 
     def write_target(self, target: Target, time_s: float) -> None:
         self.write_json(Topic.TARGET, target_to_json(target), time_s)
@@ -292,7 +302,11 @@ class RecordingWriter:
             msg = fx.calibration_message(frame.intrinsics, ns)
             self._write(Topic.CALIBRATION, msg.SerializeToString(), ns)
         if frame.camera_to_base is not None:
-            msg_tf = fx.transform_message(frame.camera_to_base, ns)
+            key = np.ascontiguousarray(frame.camera_to_base, dtype=np.float64).tobytes()
+            if self._tf is None or self._tf[0] != key:
+                self._tf = (key, fx.transform_message(frame.camera_to_base, ns))
+            msg_tf = self._tf[1]
+            msg_tf.timestamp.FromNanoseconds(ns)
             self._write(Topic.TF, msg_tf.SerializeToString(), ns)
         if frame.points_camera is not None:
             cloud = fx.cloud_message(frame.points_camera, ns, fx.CAMERA_FRAME, np.float64)
@@ -333,7 +347,8 @@ class RecordingWriter:
     def end_chunk(self) -> None:
         """Close the current chunk (compressed) and push it to the file: everything
         written so far reads back even if the process dies now."""
-        self._mcap.flush()
+        self._mcap.end_chunk()
+        self._stream.flush()
         if self._fsync:
             os.fsync(self._stream.fileno())
 
@@ -408,27 +423,101 @@ class _Parts:
     end: dict[str, Any] | None = None
 
 
-def _messages(path: Path, issues: list[str]) -> Iterator[Any]:
-    """The header, channels and messages of ``path`` in file order; a cut file ends the
-    iteration after its last complete chunk with a note in ``issues``."""
+@dataclass(frozen=True)
+class _Msg:
+    """One message: its topic, log time and payload (a view into the chunk)."""
+
+    topic: str
+    log_time: int
+    data: memoryview
+
+
+class _ChunkReader:
+    """Decompresses and checks chunks and splits them into messages without copying."""
+
+    def __init__(self, channels: dict[int, Channel]) -> None:
+        self.channels = channels
+        self._zstd = zstandard.ZstdDecompressor()
+
+    def data(self, chunk: Chunk) -> bytes:
+        if chunk.compression == "zstd":
+            data = self._zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+        elif chunk.compression == "lz4":
+            data = lz4.frame.decompress(chunk.data)
+        elif chunk.compression == "":
+            data = chunk.data
+        else:
+            raise ValueError(f"chunk compression {chunk.compression!r} is unknown")
+        if len(data) != chunk.uncompressed_size:
+            raise ValueError(f"chunk of {len(data)} bytes, {chunk.uncompressed_size} declared")
+        if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+            raise ValueError("chunk CRC mismatch")
+        return data
+
+    def messages(self, chunk: Chunk, topics: frozenset[str] | None) -> list[_Msg | Channel]:
+        """The channels and messages of ``chunk`` (only those on ``topics`` if given)."""
+        data = self.data(chunk)
+        view = memoryview(data)
+        out: list[_Msg | Channel] = []
+        pos = 0
+        while pos < len(data):
+            opcode, length = _RECORD.unpack_from(data, pos)
+            body, pos = pos + _RECORD.size, pos + _RECORD.size + length
+            if pos > len(data):
+                raise ValueError("a record runs past the end of its chunk")
+            if opcode == Opcode.CHANNEL:
+                channel = Channel.read(ReadDataStream(io.BytesIO(data[body:pos])))
+                self.channels[channel.id] = channel
+                out.append(channel)
+            elif opcode == Opcode.MESSAGE:
+                channel_id, _, log_time, _ = _MESSAGE_HEAD.unpack_from(data, body)
+                known = self.channels.get(channel_id)
+                if known is None:
+                    raise RecordingError(f"message on undeclared channel {channel_id}")
+                if topics is None or known.topic in topics:
+                    out.append(_Msg(known.topic, log_time, view[body + _MESSAGE_HEAD.size : pos]))
+        return out
+
+    def needed(self, channel_ids: set[int], topics: frozenset[str] | None) -> bool:
+        """Whether a chunk whose message indexes name ``channel_ids`` holds any of
+        ``topics`` (True when unsure: no index seen, or a channel not yet declared)."""
+        if topics is None or not channel_ids:
+            return True
+        return any(i not in self.channels or self.channels[i].topic in topics for i in channel_ids)
+
+
+_RECORD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+
+
+def _messages(path: Path, issues: list[str], topics: frozenset[str] | None) -> Iterator[Any]:
+    """The header, metadata, channels, footer and messages (:class:`_Msg`, only those on
+    ``topics`` if given) of ``path`` in file order. A chunk is decompressed only when its
+    message indexes (written after it) name a wanted channel, or are missing. A cut file
+    ends the iteration after its last complete chunk with a note in ``issues``."""
     try:
         stream = open(path, "rb")  # noqa: SIM115 (closed below)
     except OSError as exc:
         raise RecordingError(f"{path}: cannot open recording: {exc.strerror}") from None
     with stream:
         size = os.fstat(stream.fileno()).st_size
-        # chunks come whole and are checked against their CRC here (the stream-wide CRC
+        # chunks are checked against their CRC when decompressed (the stream-wide CRC
         # is not written, so the reader's own validation would only cost time)
-        reader = StreamReader(stream, emit_chunks=True, record_size_limit=size)
-        records = reader.records
+        records = StreamReader(stream, emit_chunks=True, record_size_limit=size).records
+        chunks = _ChunkReader({})
+        pending: Chunk | None = None
+        indexed: set[int] = set()
         while True:
             try:
-                record = next(records)
+                record = next(records, None)
+                if isinstance(record, MessageIndex):
+                    indexed.add(record.channel_id)
+                    continue
                 inner = (
-                    breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else []
+                    chunks.messages(pending, topics)
+                    if pending is not None and chunks.needed(indexed, topics)
+                    else []
                 )
-            except StopIteration:
-                return
             except InvalidMagic:
                 raise RecordingError(
                     f"{path}: not an MCAP file (bad magic bytes); give a .mcap recording"
@@ -441,32 +530,68 @@ def _messages(path: Path, issues: list[str]) -> Iterator[Any]:
                     f"file is truncated after byte {stream.tell()} (the run did not finish); "
                     "every complete iteration before it is kept"
                 )
-                return
+                record, inner = None, []
+                if pending is not None and chunks.needed(indexed, topics):
+                    inner = _last_chunk(path, chunks, pending, topics)
+            except RecordingError as exc:
+                raise RecordingError(f"{path}: {exc}") from None
             except Exception as exc:  # anything the MCAP parser raises on bad bytes
                 raise RecordingError(
                     f"{path}: corrupt recording near byte {stream.tell()}: "
                     f"{type(exc).__name__}: {exc}"
                 ) from None
+            yield from inner
+            pending = None
+            if record is None:
+                return
             if isinstance(record, Chunk):
-                yield from inner
+                pending, indexed = record, set()
+            elif isinstance(record, Message):  # a message outside chunks
+                channel = chunks.channels.get(record.channel_id)
+                if channel is None:
+                    raise RecordingError(
+                        f"{path}: message on undeclared channel {record.channel_id}"
+                    )
+                if topics is None or channel.topic in topics:
+                    yield _Msg(channel.topic, record.log_time, memoryview(record.data))
             else:
+                if isinstance(record, Channel):
+                    chunks.channels[record.id] = record
                 yield record
 
 
-def read_recording(path: str | Path) -> Recording:
+def _last_chunk(
+    path: Path, chunks: _ChunkReader, chunk: Chunk, topics: frozenset[str] | None
+) -> list[_Msg | Channel]:
+    """The messages of the complete chunk before the cut of a truncated file."""
+    try:
+        return chunks.messages(chunk, topics)
+    except Exception as exc:
+        raise RecordingError(f"{path}: corrupt recording: {type(exc).__name__}: {exc}") from None
+
+
+def read_recording(
+    path: str | Path, *, frames: bool = True, observations: bool = True
+) -> Recording:
     """Read a recording (complete or cut) into a :class:`Recording`.
 
-    Raises :class:`RecordingError` naming the file for anything that is not a readable
-    dough_framework recording of a supported version; warns (RecordingWarning) for a
-    cut file or a missing frame and keeps everything that is complete.
+    ``frames=False`` leaves out the frames (no image is decompressed: the chunks that
+    hold only frames are skipped), ``observations=False`` what perception saw; the run
+    header, target, records and end are always read. Raises :class:`RecordingError`
+    naming the file for anything that is not a readable dough_framework recording of a
+    supported version; warns (RecordingWarning) for a cut file or a missing frame and
+    keeps everything that is complete. Skipped chunks are not checked against their CRC.
     """
     path = Path(path)
     issues: list[str] = []
-    channels: dict[int, Channel] = {}
     parts = _Parts()
     version: int | None = None
     saw_footer = False
-    for record in _messages(path, issues):
+    topics = None
+    if not (frames and observations):
+        topics = RECORD_TOPICS | (FRAME_TOPICS if frames else frozenset())
+        topics |= OBSERVATION_TOPICS if observations else frozenset()
+    for record in _messages(path, issues, topics):
         if isinstance(record, Header):
             if record.profile != PROFILE:
                 raise RecordingError(
@@ -475,19 +600,14 @@ def read_recording(path: str | Path) -> Recording:
                 )
         elif isinstance(record, Metadata) and record.name == METADATA_NAME:
             version = _version(path, record.metadata.get("format_version", ""))
-        elif isinstance(record, Channel):
-            channels[record.id] = record
         elif isinstance(record, Footer):
             saw_footer = True
-        elif isinstance(record, Message):
-            channel = channels.get(record.channel_id)
-            if channel is None:
-                raise RecordingError(f"{path}: message on undeclared channel {record.channel_id}")
+        elif isinstance(record, _Msg):
             try:
-                _collect(parts, channel.topic, record.data)
+                _collect(parts, record.topic, record.data)
             except (ValueError, KeyError, TypeError) as exc:
                 raise RecordingError(
-                    f"{path}: bad {channel.topic} message at t={record.log_time} ns: {exc}"
+                    f"{path}: bad {record.topic} message at t={record.log_time} ns: {exc}"
                 ) from None
     if version is None or parts.run is None:
         raise RecordingError(
@@ -526,9 +646,9 @@ def _version(path: Path, text: str) -> int:
     return version
 
 
-def _collect(parts: _Parts, topic: str, data: bytes) -> None:
+def _collect(parts: _Parts, topic: str, data: memoryview) -> None:
     if topic in _JSON_TOPICS:
-        value = json.loads(data)
+        value = json.loads(bytes(data))
         if not isinstance(value, dict):
             raise ValueError("JSON message is not an object")
         if topic == Topic.RUN:
@@ -642,12 +762,20 @@ def _join(rec: Recording, parts: _Parts, issues: list[str]) -> None:
         rec.records.append(record)
         if p["frame_index"] is not None:
             rec.frame_of[it] = int(p["frame_index"])
-    _drop_unfinished_roll(rec, issues)
+    _drop_unfinished(rec, issues)
 
 
-def _drop_unfinished_roll(rec: Recording, issues: list[str]) -> None:
-    """A cut file whose last iteration planned a roll that never reported back: that
-    iteration is not complete (the run was killed during the roll)."""
+def _drop_unfinished(rec: Recording, issues: list[str]) -> None:
+    """In a cut file, frames after the last planned one (captured, never planned) and
+    a last iteration that planned a roll that never reported back (killed during the
+    roll) are not complete."""
+    if not rec.complete and rec.records and rec.frame_of:
+        planned = max(rec.frame_of.values())
+        for f in [f for f in rec.frames if f.index > planned]:
+            rec.frames.remove(f)
+            rec.observations.pop(f.index, None)
+            rec.sources.pop(f.index, None)
+            issues.append(f"frame {f.index} was captured but never planned; dropped")
     last = rec.records[-1] if rec.records else None
     if rec.complete or last is None or last.plan is None or last.roll is not None:
         return

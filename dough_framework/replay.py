@@ -71,7 +71,12 @@ def session(ctx: RunContext, path: str) -> ReplaySession:
     sensor and actuator; read once per run)."""
     if not path:
         raise ConfigError("replay needs the recording to play: sensor.recording=PATH")
-    return ctx.shared(_key(path), lambda: ReplaySession(read_recording(Path(path).expanduser())))
+    return ctx.shared(_key(path), lambda: ReplaySession(_read(Path(path).expanduser())))
+
+
+def _read(path: Path) -> Recording:
+    """What a replay needs of a recording: frames and records, not what perception saw."""
+    return read_recording(path, observations=False)
 
 
 @dataclass
@@ -275,7 +280,7 @@ def check_replay(
 ) -> ReplayReport:
     """Replay ``path`` with its own config and compare every iteration: metrics, S, E,
     action, stroke, stop reason (floats within ``tolerance``, relative and absolute)."""
-    recording = read_recording(path)
+    recording = _read(Path(path))
     if not recording.records:
         raise RecordingError(f"{recording.path}: no iteration records to check a replay against")
     pm = pm or build_plugin_manager()

@@ -309,7 +309,7 @@ def load_run_folder(folder: Path, out: Collection) -> RunData | None:
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", RecordingWarning)
-                rec = read_recording(recording)
+                rec = read_recording(recording, frames=False, observations=False)
             for w in caught:
                 out.skip(recording, f"partly read: {w.message}")
             _apply_recording(run, rec)

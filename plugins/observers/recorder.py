@@ -2,8 +2,8 @@
 
 Everything the run saw and did goes to ``<output_dir>/<file>`` (see
 dough_framework/recording.py). Encoding, compression and writing happen in order on
-one worker thread, so the loop does not wait for them: an iteration's frame,
-observation and plan are compressed while the pin rolls. When the roll has ended the
+one worker thread, so the loop does not wait for them: an iteration's frame is
+compressed while perception and planning run. When the roll has ended the
 hook waits until the iteration is in the file, so a killed run leaves every completed
 iteration readable. Alongside, ``<output_dir>/<csv>`` is the original rig's per-run log
 (dough_framework/logs.py).
@@ -71,6 +71,7 @@ class Recorder:
     @hookimpl
     def dough_after_capture(self, frame: Frame, ctx: RunContext) -> None:
         self._later(self.writer.write_frame, frame)
+        self._later(self.writer.end_chunk)  # compressed during perception and planning
         self._frame_index = frame.index
         self._stamp = frame.stamp
 
@@ -89,7 +90,7 @@ class Recorder:
     def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
         # a copy: the kernel fills in the roll and a late stop reason afterwards
         self._later(self.writer.write_record, dataclasses.replace(record), self._frame_index)
-        self._later(self.writer.end_chunk)  # compressed while the pin rolls
+        self._later(self.writer.end_chunk)
         self._open_log(None)
         if self._log is not None:
             self._log.write(record)
