@@ -8,6 +8,7 @@ BGR in memory), depth as ``16UC1`` in the sensor's depth units.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import cv2
@@ -56,38 +57,109 @@ def file_descriptor_set(cls: type[Message]) -> bytes:
     return fds.SerializeToString()
 
 
-def color_message(image_bgr: UInt8Array, stamp_ns: int) -> RawImage:
-    """A BGR ``(H, W, 3) uint8`` image as an ``rgb8`` RawImage."""
+def color_image(image_bgr: UInt8Array, stamp_ns: int) -> tuple[RawImage, UInt8Array]:
+    """A BGR ``(H, W, 3) uint8`` image as an ``rgb8`` RawImage without its data, and
+    the RGB pixels (see :func:`serialized_image`)."""
     h, w = image_bgr.shape[:2]
-    msg = RawImage(
-        frame_id=CAMERA_FRAME,
-        width=w,
-        height=h,
-        encoding="rgb8",
-        step=3 * w,
-        data=cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB).tobytes(),
-    )
+    msg = RawImage(frame_id=CAMERA_FRAME, width=w, height=h, encoding="rgb8", step=3 * w)
     msg.timestamp.FromNanoseconds(stamp_ns)
-    return msg
+    return msg, np.asarray(cv2.cvtColor(image_bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
-def depth_message(depth: UInt16Array, stamp_ns: int) -> RawImage:
-    """A ``(H, W) uint16`` depth image as a ``16UC1`` RawImage (little endian)."""
+def depth_image(depth: UInt16Array, stamp_ns: int) -> tuple[RawImage, UInt16Array]:
+    """A ``(H, W) uint16`` depth image as a ``16UC1`` RawImage without its data, and
+    the little-endian pixels (see :func:`serialized_image`)."""
     h, w = depth.shape
-    msg = RawImage(
-        frame_id=CAMERA_FRAME,
-        width=w,
-        height=h,
-        encoding="16UC1",
-        step=2 * w,
-        data=np.ascontiguousarray(depth, dtype="<u2").tobytes(),
-    )
+    msg = RawImage(frame_id=CAMERA_FRAME, width=w, height=h, encoding="16UC1", step=2 * w)
     msg.timestamp.FromNanoseconds(stamp_ns)
-    return msg
+    return msg, np.ascontiguousarray(depth, dtype="<u2")
 
 
-def image_from_message(msg: RawImage) -> UInt8Array | UInt16Array:
-    """The numpy image of an ``rgb8`` (returned BGR) or ``16UC1`` RawImage."""
+def serialized_image(msg: RawImage, pixels: UInt8Array | UInt16Array) -> list[bytes | memoryview]:
+    """The serialized RawImage ``msg`` with ``pixels`` as its data, in pieces that
+    share the pixels' memory (the bytes are those of ``SerializeToString`` with the
+    data set, which would copy the pixels three times)."""
+    data = np.ascontiguousarray(pixels).data.cast("B")
+    rest = memoryview(msg.SerializeToString())
+    after = next((s for n, s in _field_starts(rest) if n > _RAW_IMAGE_DATA), len(rest))
+    tag = _varint_bytes(_RAW_IMAGE_DATA << 3 | 2) + _varint_bytes(len(data))
+    return [rest[:after], tag, data, rest[after:]]
+
+
+def _varint_bytes(value: int) -> bytes:
+    out = bytearray()
+    while value >= 0x80:
+        out.append(value & 0x7F | 0x80)
+        value >>= 7
+    out.append(value)
+    return bytes(out)
+
+
+def _varint(buf: memoryview, pos: int) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        if pos >= len(buf):
+            raise ValueError("protobuf message ends inside a varint")
+        byte = buf[pos]
+        value |= (byte & 0x7F) << shift
+        pos += 1
+        if byte < 0x80:
+            return value, pos
+        shift += 7
+
+
+_RAW_IMAGE_DATA = RawImage.DESCRIPTOR.fields_by_name["data"].number
+
+
+def _fields(buf: memoryview) -> Iterator[tuple[int, int, int, int]]:
+    """Field number, start of the field, start and end of its value, of every field
+    of a serialized protobuf message."""
+    pos = 0
+    while pos < len(buf):
+        start = pos
+        key, pos = _varint(buf, pos)
+        wire = key & 7
+        value = pos
+        if wire == 0:
+            pos = _varint(buf, pos)[1]
+        elif wire == 2:
+            n, value = _varint(buf, pos)
+            pos = value + n
+        elif wire in (1, 5):
+            pos += 8 if wire == 1 else 4
+        else:
+            raise ValueError(f"protobuf wire type {wire} is not supported here")
+        if pos > len(buf):
+            raise ValueError("protobuf message ends inside a field")
+        yield key >> 3, start, value, pos
+
+
+def _field_starts(buf: memoryview) -> Iterator[tuple[int, int]]:
+    for number, start, _, _ in _fields(buf):
+        yield number, start
+
+
+def split_raw_image(buf: memoryview) -> tuple[RawImage, memoryview]:
+    """A serialized RawImage as the message without its pixels and a view of the pixel
+    bytes in ``buf`` (protobuf would copy the megabyte twice: when parsing and on each
+    access of ``data``)."""
+    rest: list[memoryview] = []
+    pixels = buf[:0]
+    for number, start, value, end in _fields(buf):
+        if number == _RAW_IMAGE_DATA:
+            pixels = buf[value:end]
+        else:
+            rest.append(buf[start:end])
+    msg = RawImage()
+    msg.ParseFromString(b"".join(rest))
+    return msg, pixels
+
+
+def image_from_message(
+    msg: RawImage, data: bytes | memoryview | None = None
+) -> UInt8Array | UInt16Array:
+    """The numpy image of an ``rgb8`` (returned BGR) or ``16UC1`` RawImage; ``data``:
+    its pixel bytes when they are kept apart (:func:`split_raw_image`)."""
     layouts: dict[str, tuple[np.dtype[Any], int]] = {
         "rgb8": (np.dtype(np.uint8), 3),
         "16UC1": (np.dtype("<u2"), 1),
@@ -96,7 +168,8 @@ def image_from_message(msg: RawImage) -> UInt8Array | UInt16Array:
         raise ValueError(f"image encoding {msg.encoding!r} is not rgb8 or 16UC1")
     dtype, channels = layouts[msg.encoding]
     row = msg.width * channels * dtype.itemsize
-    data = msg.data  # a copy on every access
+    if data is None:
+        data = msg.data  # a copy on every access
     if msg.step != row or len(data) != row * msg.height:
         raise ValueError(
             f"{msg.encoding} image of {msg.width}x{msg.height} has step {msg.step} and "

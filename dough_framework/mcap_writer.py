@@ -66,7 +66,7 @@ class ChunkWriter:
         self._reset_chunk()
 
     def _reset_chunk(self) -> None:
-        self._pieces: list[bytes] = []
+        self._pieces: list[bytes | memoryview] = []
         self._size = 0
         self._indexes: dict[int, list[tuple[int, int]]] = {}
         self._chunk_start = -1
@@ -108,15 +108,23 @@ class ChunkWriter:
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
 
     def add_message(
-        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int
+        self,
+        channel_id: int,
+        log_time: int,
+        data: bytes | list[bytes | memoryview],
+        publish_time: int,
+        sequence: int,
     ) -> None:
-        """Append a message to the chunk in progress."""
+        """Append a message to the chunk in progress (``data`` may come in pieces; they
+        are not copied until the chunk is compressed)."""
+        pieces = [data] if isinstance(data, bytes) else data
+        size = sum(memoryview(p).nbytes for p in pieces)
         self._indexes.setdefault(channel_id, []).append((log_time, self._size))
         head = _MESSAGE.pack(
-            Opcode.MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time
+            Opcode.MESSAGE, 22 + size, channel_id, sequence, log_time, publish_time
         )
-        self._pieces += (head, data)
-        self._size += len(head) + len(data)
+        self._pieces += (head, *pieces)
+        self._size += len(head) + size
         self._counts[channel_id] += 1
         self._chunk_start = log_time if self._chunk_start < 0 else min(self._chunk_start, log_time)
         self._chunk_end = max(self._chunk_end, log_time)

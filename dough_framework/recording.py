@@ -258,7 +258,7 @@ class RecordingWriter:
         self._tf: tuple[bytes, Any] | None = None  # extrinsic -> its message (mostly fixed)
         self.closed = False
 
-    def _write(self, topic: str, data: bytes, time_ns: int) -> None:
+    def _write(self, topic: str, data: bytes | list[bytes | memoryview], time_ns: int) -> None:
         seq = self._sequence.get(topic, 0)
         self._sequence[topic] = seq + 1
         self._last_ns = max(self._last_ns, time_ns)
@@ -295,9 +295,9 @@ class RecordingWriter:
             "source": source,
         }
         self.write_json(Topic.FRAME, meta, frame.stamp)
-        self._write(Topic.COLOR, fx.color_message(frame.color, ns).SerializeToString(), ns)
+        self._write(Topic.COLOR, fx.serialized_image(*fx.color_image(frame.color, ns)), ns)
         if frame.depth is not None:
-            self._write(Topic.DEPTH, fx.depth_message(frame.depth, ns).SerializeToString(), ns)
+            self._write(Topic.DEPTH, fx.serialized_image(*fx.depth_image(frame.depth, ns)), ns)
         if frame.intrinsics is not None:
             msg = fx.calibration_message(frame.intrinsics, ns)
             self._write(Topic.CALIBRATION, msg.SerializeToString(), ns)
@@ -674,8 +674,11 @@ def _collect(parts: _Parts, topic: str, data: memoryview) -> None:
     name = _PROTOBUF_TOPICS.get(topic)
     if name is None:
         return  # a topic this version does not know: ignored
-    msg = fx.SCHEMAS[name]()
-    msg.ParseFromString(data)
+    if topic in (Topic.COLOR, Topic.DEPTH):
+        msg: Any = fx.split_raw_image(data)  # (message, pixel bytes)
+    else:
+        msg = fx.SCHEMAS[name]()
+        msg.ParseFromString(data)
     if topic == Topic.CLOUD:
         if parts.last_observation is None:
             raise ValueError("dough cloud before any observation")
@@ -704,8 +707,8 @@ def _frame(meta: dict[str, Any], msgs: dict[str, Any]) -> tuple[Frame | None, st
     frame = Frame(
         index=int(meta["index"]),
         stamp=float(meta["stamp"]),
-        color=fx.image_from_message(color),  # type: ignore[arg-type]
-        depth=None if depth is None else fx.image_from_message(depth),  # type: ignore[arg-type]
+        color=fx.image_from_message(*color),  # type: ignore[arg-type]
+        depth=None if depth is None else fx.image_from_message(*depth),  # type: ignore[arg-type]
         intrinsics=None
         if calib is None
         else fx.intrinsics_from_message(calib, float(meta["depth_scale"])),
