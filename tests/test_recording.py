@@ -230,3 +230,91 @@ def test_other_compressions_read_back_the_same(
 def test_unknown_compression_is_a_config_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="compression 'gzip' unknown"):
         Recorder(RecorderParams(name="recorder", compression="gzip"), context(tmp_path))
+
+
+# ---------------------------------------------------------------- partial reads, MCAP index
+def test_records_only_read_skips_the_frames(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    """A records-only read never decompresses a frame chunk: with every image chunk
+    corrupted it still reads the records, while a full read reports the damage."""
+    from mcap.reader import make_reader
+
+    path, records = recorded
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    color = next(c.id for c in summary.channels.values() if c.topic == Topic.COLOR)
+    plan = next(c.id for c in summary.channels.values() if c.topic == Topic.PLAN)
+    data = bytearray(path.read_bytes())
+    frame_chunks = [i for i in summary.chunk_indexes if color in i.message_index_offsets]
+    assert len(frame_chunks) == N
+    assert not any(plan in i.message_index_offsets for i in frame_chunks)  # apart
+    for index in frame_chunks:
+        middle = index.chunk_start_offset + index.chunk_length // 2
+        data[middle : middle + 64] = bytes(b ^ 0x5A for b in data[middle : middle + 64])
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="damaged.mcap: corrupt recording"):
+        read_recording(damaged)
+    rec = read_recording(damaged, frames=False, observations=False)
+    assert rec.complete and not rec.frames and not rec.observations
+    assert [asdict(r) for r in rec.records] == [asdict(r) for r in records]
+    assert rec.target is not None and rec.stop_reason == "max rolls"
+
+
+def test_partial_reads_of_cut_files_match_the_full_read(recorded: tuple[Path, list]) -> None:
+    path, _ = recorded
+    data = path.read_bytes()
+    cut = path.parent / "cut_partial.mcap"
+    for n in np.linspace(len(data) // 4, len(data) - 1, 7).astype(int):
+        cut.write_bytes(data[:n])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RecordingWarning)
+            full = read_recording(cut)
+            replay = read_recording(cut, observations=False)
+            records = read_recording(cut, frames=False, observations=False)
+        assert [asdict(r) for r in records.records] == [asdict(r) for r in full.records]
+        assert [f.index for f in replay.frames] == [f.index for f in full.frames]
+        assert not replay.observations and records.complete == full.complete
+
+
+def test_summary_and_indexes_are_valid_mcap(recorded: tuple[Path, list]) -> None:
+    """mcap's own seeking reader finds every message through the chunk and message
+    indexes, and the statistics count them."""
+    from mcap.reader import make_reader
+
+    with open(recorded[0], "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        every = list(reader.iter_messages())
+        plans = list(reader.iter_messages(topics=[Topic.PLAN]))
+    assert summary.statistics.message_count == len(every)
+    assert summary.statistics.chunk_count == len(summary.chunk_indexes)
+    assert len(plans) == N and [m.sequence for _, _, m in plans] == list(range(N))
+    times = [m.log_time for _, _, m in every]
+    assert summary.statistics.message_start_time == min(times)
+    assert summary.statistics.message_end_time == max(times)
+
+
+def test_images_serialize_canonically_without_copies() -> None:
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+
+    from dough_framework import foxglove_msgs as fx
+
+    rng = np.random.default_rng(3)
+    color = rng.integers(0, 256, (6, 7, 3), dtype=np.uint8)
+    depth = rng.integers(0, 5000, (6, 7), dtype=np.uint16)
+    for (msg, pixels), image in (
+        (fx.color_image(color, 42), color),
+        (fx.depth_image(depth, 7), depth),
+    ):
+        data = b"".join(fx.serialized_image(msg, pixels))
+        whole = RawImage()
+        whole.CopyFrom(msg)
+        whole.data = pixels.tobytes()
+        assert data == whole.SerializeToString()
+        back, view = fx.split_raw_image(memoryview(data))
+        assert back.timestamp == msg.timestamp and back.data == b""
+        assert np.array_equal(fx.image_from_message(back, view), image)
+        with pytest.raises(ValueError, match="ends inside"):
+            fx.split_raw_image(memoryview(data)[:-3])
