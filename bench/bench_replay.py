@@ -5,7 +5,8 @@
 1. Records a simulated run of ``--rolls`` rolls (default 44, a 300 s run of the paper)
    with the recorder, and replays it through perception and planning (``dough replay
    --check``) pinned to one core: iterations per second of the replay loop, and of the
-   reading of the file alone. Target: >= 100 iterations/s.
+   reading of the file alone (everything; what a replay reads; the records only, as
+   ``dough report`` reads them). Target: >= 100 iterations/s.
 2. Runs the same episode with and without the recorder: the recorder's share of the
    episode time. Target: <= 10 %.
 3. Bytes per iteration of the recording.

@@ -7,9 +7,11 @@ protobuf schemas; the run's own data (config, target, records) is JSON. Message 
 are logical: nanoseconds of the actuator clock, never wall time, so the same config and
 seed give a byte-identical file.
 
-Each iteration is written as MCAP chunks, flushed when the iteration ends, so a
-killed run leaves a file whose completed iterations read back (:func:`read_recording`
-warns and keeps them; an iteration cut during its roll is dropped). A recording is
+Each iteration is written as MCAP chunks (the frame; observation and records; the
+roll), each flushed when it ends, so a killed run leaves a file whose completed
+iterations read back (:func:`read_recording` warns and keeps them; an iteration cut
+before its plan or during its roll is dropped), and a reader that wants only the
+records skips the frame chunks without decompressing them. A recording is
 data, never code: the reader only parses JSON and protobuf and never imports or
 executes anything named in the file.
 """
