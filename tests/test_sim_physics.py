@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
 from dough_framework.sim.press import ArmSpring, balance, dough_force
-from dough_framework.sim.relax import max_excess, relax
+from dough_framework.sim.relax import max_excess, relax, settle
 
 CENTRE = (0.172, 0.006)
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
@@ -153,14 +154,18 @@ def test_pin_underside_is_the_cylinder_with_rounded_ends() -> None:
 
 
 # ------------------------------------------------------------------ relaxation
-def test_kinetic_sand_relaxes_to_its_repose_angle() -> None:
+@pytest.mark.parametrize("solver", [relax, settle])
+def test_kinetic_sand_relaxes_to_its_repose_angle(solver: Callable[..., int]) -> None:
     sand = load_material("kinetic_sand")
     assert 35.0 <= sand.relax_angle_deg <= 45.0
     field = dough()
     v0 = field.volume()
     steep = max_excess(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m)
     assert steep > 0.001  # the moulded walls are far steeper than the repose angle
-    relax(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m, max_sweeps=5000, tol=1e-8)
+    sweeps = solver(
+        field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m, max_sweeps=5000, tol=1e-8
+    )
+    assert sweeps < 5000
     assert max_excess(field.h, field.cell, sand.relax_angle_deg, sand.cohesion_m) <= 1e-7
     assert abs(field.volume() / v0 - 1.0) < 1e-9
     # max slope between 8-neighbours <= tan(angle) + cohesion / distance (+ eps)
@@ -170,13 +175,42 @@ def test_kinetic_sand_relaxes_to_its_repose_angle() -> None:
     assert slope <= tan + sand.cohesion_m / field.cell + 1e-4
 
 
-def test_frozen_cells_do_not_move() -> None:
+@pytest.mark.parametrize("solver", [relax, settle])
+def test_frozen_cells_do_not_move(solver: Callable[..., int]) -> None:
     h = np.zeros((9, 9))
     h[4, 4] = 0.01
     frozen = np.zeros_like(h, dtype=bool)
     frozen[4, 4] = True
-    relax(h, 0.001, 40.0, frozen=frozen, max_sweeps=50)
+    solver(h, 0.001, 40.0, frozen=frozen, max_sweeps=50)
     assert h[4, 4] == 0.01 and h.sum() == 0.01
+
+
+def test_settle_reaches_the_relaxed_state_in_far_fewer_sweeps_than_jacobi() -> None:
+    """Both solvers leave a pile the same shape (within half a millimetre) and volume."""
+    jacobi, fast = dough(), dough()
+    n_jacobi = relax(jacobi.h, jacobi.cell, 40.0, 0.0005, max_sweeps=5000, tol=1e-6)
+    n_fast = settle(fast.h, fast.cell, 40.0, 0.0005, max_sweeps=5000, tol=1e-6)
+    assert n_fast * 5 < n_jacobi
+    assert np.abs(fast.h - jacobi.h).max() < 0.0008
+    assert fast.volume() == pytest.approx(jacobi.volume(), rel=1e-12)
+    assert fast.h.min() >= 0.0
+
+
+def test_a_crack_spreads_the_torn_layer_over_the_rim_without_spikes() -> None:
+    """A thin moved layer around a thick core tears: its volume goes onto the core's rim,
+    spread out, and nothing is left where it tore."""
+    sand = load_material("kinetic_sand")
+    field = HeightField(np.zeros((80, 80)), 0.001, (CENTRE[0] - 0.04, CENTRE[1] - 0.04))
+    xx, yy = field.xy()
+    r = np.hypot(xx - CENTRE[0], yy - CENTRE[1])
+    field.h[:] = np.where(r < 0.01, 0.008, np.where(r < 0.025, 0.5 * sand.crack_thickness_m, 0.0))
+    v0 = field.h.sum()
+    DoughPhysics(sand)._crack(field.h, r < 0.025)
+    assert field.h.sum() == pytest.approx(v0, rel=1e-12)
+    assert np.all(field.h[r >= 0.01] == 0.0)
+    # about 100 torn cells per rim cell: piled onto the nearest thick cell one rim cell
+    # would gain 100 layers; spread over the rim, 15
+    assert (field.h - 0.008).max() < 25 * 0.5 * sand.crack_thickness_m
 
 
 # ------------------------------------------------------------------ sand

@@ -118,15 +118,24 @@ def _calibrate(
         print(f"{name}: fitting {', '.join(fields)} to {len(real)} start methods of {args.logs}")
         result = fit_material(preset, real, fitting, fields, args.max_evals, use_rolls)
         material, evaluations = result.material, result.evaluations
-    error = fit_error(real, reporting.curves(material, list(real)), use_rolls)
+    sim = reporting.curves(material, list(real))
+    error = fit_error(real, sim, use_rolls)
     n_runs = len(args.report_seeds)
     fit = MaterialFit(
         fitted=list(fields),
         data=f"exp01 (T4.0, end target, no shrink; {', '.join(real)}); sim N = {n_runs}",
         iou_rmse=round(error.iou_rmse, 4),
         max_height_rmse_mm=round(error.max_height_rmse_mm, 3),
+        rolls_error=round(error.rolls_error, 2) if use_rolls else None,
+        final_iou_error=round(error.final_iou_error, 4) if use_rolls else None,
         evaluations=evaluations,
     )
+    if use_rolls:
+        for start, r in real.items():
+            print(
+                f"  {start:14s} rolls before the stop: sim {sim[start].rolls:.1f}, real "
+                f"{r.rolls:.1f}; final IoU sim {sim[start].final_iou:.3f}, real {r.final_iou:.3f}"
+            )
     fitted = dataclasses.replace(material, fit=fit)
     values = ", ".join(f"{f}={getattr(fitted, f):.4g}" for f in fields)
     print(
@@ -141,7 +150,13 @@ def _calibrate(
         f"Fitted: {', '.join(fields)}.\n"
         "The other fields are priors (docs/SIMULATOR.md).\n"
         f"Fit error (mean curves of all start methods, seeds {args.report_seeds}):\n"
-        f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm."
+        f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm"
+        + (
+            f",\nrolls before the stop off by {error.rolls_error:.1f}, final IoU off by "
+            f"{error.final_iou_error:.3f}."
+            if use_rolls
+            else "."
+        )
     )
     path = MATERIAL_DIR / f"{name}.yaml"
     path.write_text(material_yaml(fitted, header))

@@ -7,11 +7,17 @@ through the kernel (``sensor=sim actuator=sim`` with the real perception and pol
 and is scored by the root mean square difference of those mean curves over the
 iterations both have, all start methods pooled:
 
-    J = iou_rmse / 0.03 + max_height_rmse_mm / 1.5 (+ |mean rolls - real| / 4 for
-    materials whose real runs stopped early, i.e. kinetic sand)
+    J = iou_rmse / 0.03 + max_height_rmse_mm / 1.5
 
-(0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs.) A bounded
-Nelder-Mead search over 3-4 fields per material (:data:`FIT_FIELDS`) minimises J.
+(0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs.) For materials
+whose real runs stopped early (kinetic sand: the sand broke apart after 2-16 rolls)
+each iteration's difference is weighted by the number of real runs that reached it
+(one long run alone does not dominate the tail), and J also counts the break-up:
+
+    + |mean rolls - real| / 4 + |mean final IoU - real| / 0.03
+
+(start methods averaged). A bounded Nelder-Mead search over 3-4 fields per material
+(:data:`FIT_FIELDS`) minimises J.
 """
 
 from __future__ import annotations
@@ -39,10 +45,10 @@ START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
 FIT_FIELDS: dict[str, tuple[str, ...]] = {
     "play_doh": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
     "plasticine": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
-    "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability"),
+    "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability", "stick_fraction"),
 }
 BOUNDS: dict[str, tuple[float, float]] = {
-    "flow_stress_pa": (1.0e3, 100.0e3),
+    "flow_stress_pa": (0.5e3, 100.0e3),
     "rolling_stress_factor": (1.0, 8.0),
     "sink_slope": (0.02, 0.6),
     "bow_wave": (0.1, 0.8),
@@ -60,21 +66,32 @@ ROLLS_SCALE = 4.0
 
 @dataclass(frozen=True)
 class Curves:
-    """Mean IoU and max height (mm) per iteration, and the mean number of rolls."""
+    """Mean IoU and max height (mm) per iteration, the number of runs that reached
+    each iteration, the mean number of rolls and the mean final IoU."""
 
     iou: FloatArray
     max_height_mm: FloatArray
+    runs: FloatArray
     rolls: float
+    final_iou: float
 
 
 @dataclass(frozen=True)
 class FitError:
-    """How far the simulated curves lie from the real ones."""
+    """How far the simulated curves lie from the real ones (``rolls_error`` and
+    ``final_iou_error``: mean absolute differences over the start methods)."""
 
     iou_rmse: float
     max_height_rmse_mm: float
     rolls_error: float
+    final_iou_error: float
     objective: float
+
+
+def _rms(diffs: list[FloatArray], weights: list[FloatArray]) -> float:
+    d, w = np.concatenate(diffs), np.concatenate(weights)
+    ok = np.isfinite(d)
+    return float(np.sqrt(np.sum(w[ok] * d[ok] ** 2) / np.sum(w[ok])))
 
 
 def _mean_curves(series: Sequence[tuple[FloatArray, FloatArray]]) -> Curves:
@@ -86,7 +103,9 @@ def _mean_curves(series: Sequence[tuple[FloatArray, FloatArray]]) -> Curves:
         iou[k, : len(i)] = i
         height[k, : len(h)] = h
     rolls = float(np.mean([len(i) - 1 for i, _ in series]))
-    return Curves(np.nanmean(iou, axis=0), np.nanmean(height, axis=0), rolls)
+    final = float(np.mean([i[-1] for i, _ in series]))
+    runs = np.sum(np.isfinite(iou), axis=0).astype(np.float64)
+    return Curves(np.nanmean(iou, axis=0), np.nanmean(height, axis=0), runs, rolls, final)
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
@@ -107,23 +126,30 @@ def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
 
 
 def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) -> FitError:
-    """RMSE of the mean curves over the iterations both have, start methods pooled."""
+    """RMSE of the mean curves over the iterations both have, start methods pooled;
+    with ``use_rolls`` (runs that stop early) weighted by the real runs per iteration
+    and with the break-up terms in the objective."""
     d_iou: list[FloatArray] = []
     d_h: list[FloatArray] = []
+    weights: list[FloatArray] = []
     d_rolls: list[float] = []
+    d_final: list[float] = []
     for start, r in real.items():
         s = sim[start]
         n = min(len(r.iou), len(s.iou))
         d_iou.append(s.iou[:n] - r.iou[:n])
         d_h.append(s.max_height_mm[:n] - r.max_height_mm[:n])
+        weights.append(r.runs[:n] if use_rolls else np.ones(n))
         d_rolls.append(s.rolls - r.rolls)
-    iou_rmse = float(np.sqrt(np.nanmean(np.concatenate(d_iou) ** 2)))
-    h_rmse = float(np.sqrt(np.nanmean(np.concatenate(d_h) ** 2)))
+        d_final.append(s.final_iou - r.final_iou)
+    iou_rmse = _rms(d_iou, weights)
+    h_rmse = _rms(d_h, weights)
     rolls_err = float(np.mean(np.abs(d_rolls)))
+    final_err = float(np.mean(np.abs(d_final)))
     objective = iou_rmse / IOU_SCALE + h_rmse / HEIGHT_SCALE_MM
     if use_rolls:
-        objective += rolls_err / ROLLS_SCALE
-    return FitError(iou_rmse, h_rmse, rolls_err, objective)
+        objective += rolls_err / ROLLS_SCALE + final_err / IOU_SCALE
+    return FitError(iou_rmse, h_rmse, rolls_err, final_err, objective)
 
 
 # ---------------------------------------------------------------------- simulation
@@ -272,7 +298,8 @@ def fit_material(
         shown = ", ".join(f"{k}={v:.4g}" for k, v in values.items())
         report(
             f"  [{len(history):2d}] {shown}: IoU rmse {err.iou_rmse:.3f}, "
-            f"height rmse {err.max_height_rmse_mm:.2f} mm, J {err.objective:.3f}"
+            f"height rmse {err.max_height_rmse_mm:.2f} mm, rolls off by {err.rolls_error:.1f}, "
+            f"final IoU off by {err.final_iou_error:.3f}, J {err.objective:.3f}"
         )
         return err.objective
 

@@ -28,7 +28,8 @@ per sub-step:
 After the sweep: elastic spring-back of the rolled strip (volume taken back from the
 cells that gained), then for crumbly materials tearing of moved layers thinner than
 ``crack_thickness_m`` and material sticking to the pin (dropped near E), and a final
-relaxation of the moved material (the untouched moulded walls keep their shape). All
+relaxation of the moved material (the untouched moulded walls keep their shape; a
+granular material settles at once, :func:`~dough_framework.sim.relax.settle`). All
 work happens in the bounding box of the pin's path. Every operation moves volume
 between cells, so the total is conserved to round-off.
 """
@@ -47,7 +48,7 @@ from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.materials import MaterialParams
 from dough_framework.sim.press import ArmSpring, balance
-from dough_framework.sim.relax import relax
+from dough_framework.sim.relax import relax, settle
 from dough_framework.types import BoolArray, FloatArray
 
 IntArray = npt.NDArray[np.intp]
@@ -278,7 +279,7 @@ class DoughPhysics:
             if rng.random() < mat.stick_probability:
                 self._stick(field, win, before, touched, end, (ax, ay), rng)
         moved = _dilate8(_dilate8(touched | (win != before)))
-        relax(
+        (settle if mat.granular else relax)(
             win,
             cell,
             mat.relax_angle_deg,
@@ -341,15 +342,18 @@ class DoughPhysics:
 
     def _crack(self, win: FloatArray, moved: BoolArray) -> None:
         """Where the pass left the material it moved thinner than the crack thickness,
-        the layer tears: it pulls back onto the nearest cell that is thick enough."""
+        the layer tears: it pulls back onto the rim of the nearest thick enough material
+        (spread over its ``_SPREAD`` x ``_SPREAD`` thick neighbours, not piled onto one
+        cell)."""
         thick = win >= self.material.crack_thickness_m
         torn = moved & (win > 0.0) & ~thick
         if not torn.any() or not thick.any():
             return
         target = distance_transform_edt(~thick, return_distances=False, return_indices=True)
-        amount = win[torn]
+        add = np.zeros_like(win)
+        _scatter(add, target[0][torn] * win.shape[1] + target[1][torn], win[torn])
         win[torn] = 0.0
-        _scatter(win, target[0][torn] * win.shape[1] + target[1][torn], amount)
+        win += _spread(add, thick)
 
     def _stick(
         self,

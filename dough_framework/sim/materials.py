@@ -27,12 +27,16 @@ MATERIAL_DIR = Path(dough_framework.conf.__file__).resolve().parent / "material"
 @dataclass
 class MaterialFit:
     """How a preset was calibrated: which fields were fitted to which logs, the fit
-    errors (root mean square over every roll of every fitted run) and the evaluations."""
+    errors (root mean square over every roll of every fitted run; for materials whose
+    runs stop early also the mean absolute error of the rolls before the stop and of
+    the final IoU) and the evaluations."""
 
     fitted: list[str] = field(default_factory=list)
     data: str = ""
     iou_rmse: float | None = None
     max_height_rmse_mm: float | None = None
+    rolls_error: float | None = None
+    final_iou_error: float | None = None
     evaluations: int = 0
 
 
@@ -58,6 +62,10 @@ class MaterialParams:
     relax_angle_deg: float = 75.0
     #: Extra step height (m) the material holds regardless of the angle (cohesion).
     cohesion_m: float = 0.0
+    #: A granular material avalanches: after each stroke its moved slopes settle at
+    #: once (:func:`~dough_framework.sim.relax.settle`); a dough creeps down to the angle
+    #: by gentle sweeps (:func:`~dough_framework.sim.relax.relax`).
+    granular: bool = False
     #: Fraction of the material displaced under the pin that is pushed just ahead of it.
     bow_wave: float = 0.3
     #: Fraction of the thickness lost in a pass that springs back when the pin lifts.
