@@ -298,13 +298,15 @@ def test_no_end_point_when_the_dough_covers_the_target(ctx: RunContext) -> None:
 
 
 def test_directions_where_the_dough_is_outside_are_ignored(ctx: RunContext) -> None:
-    # the dough pokes out of the target toward +x; a fixed +x direction has no gap
+    # the dough pokes out of the target toward +x: a fixed +x direction has no gap, so
+    # the end point falls back to the largest gap of all rays, which points back (-x)
     obs = dome(CENTER + [0.03, 0.0], 0.03, 0.02, 0.01)
     start = StartChoice(point=(CENTER[0] + 0.03, CENTER[1], 0.01), direction=(1.0, 0.0))
-    assert make(ctx, "end_points", "target")(obs, circle_target(), start) is None
     free = StartChoice(point=start.point)
-    e = np.asarray(make(ctx, "end_points", "target")(obs, circle_target(), free))
+    end = make(ctx, "end_points", "target")
+    e = np.asarray(end(obs, circle_target(), free))
     assert e[0] < start.point[0]
+    assert np.allclose(end(obs, circle_target(), start), e)
 
 
 def test_more_rays_resolve_the_direction(ctx: RunContext) -> None:

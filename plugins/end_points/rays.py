@@ -72,8 +72,13 @@ def make_rays(on_target: bool) -> Callable[[RaysParams, RunContext], EndPolicy]:
             if len(obs.outline) < 3:
                 return None
             s = np.asarray(start.point[:2], dtype=np.float64)
-            directions = candidates if start.direction is None else np.asarray([start.direction])
-            hit = largest_gap(s, directions, obs.outline, target.outline)
+            hit = None
+            if start.direction is not None:  # the start policy's own direction first (DCD)
+                directions = np.asarray([start.direction], dtype=np.float64)
+                hit = largest_gap(s, directions, obs.outline, target.outline)
+            if hit is None:  # no gap that way (or none given): the largest gap of all rays
+                directions = candidates
+                hit = largest_gap(s, directions, obs.outline, target.outline)
             if hit is None:
                 return None
             i, to_dough, to_target = hit
