@@ -22,7 +22,7 @@ from pathlib import Path
 
 import yaml
 
-from dough_framework.sweep_progress import read_sweep
+from dough_framework.experiments.sweep_progress import read_sweep
 
 
 def _cpu_model() -> str:

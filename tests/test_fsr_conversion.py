@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from dough_framework.fsr import (
+from dough_framework.hardware.fsr import (
     GRAVITY,
     Divider,
     adc_to_newtons,

@@ -12,7 +12,7 @@ from fake_fsr_board import FakeBoard
 
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
-from dough_framework.fsr import Divider, adc_to_newtons
+from dough_framework.hardware.fsr import Divider, adc_to_newtons
 from dough_framework.plugin_manager import build_plugin_manager
 
 DIVIDER = Divider(r_ref_ohm=3000.0, v_cc=5.0)

@@ -17,8 +17,8 @@ from dough_framework.plugins.observers.recorder import Recorder, RecorderParams
 from record_samples import CONFIG, context, drive, rewrite
 
 from dough_framework.errors import ConfigError, RecordingError
-from dough_framework.logs import read_log
-from dough_framework.recording import (
+from dough_framework.recording.csv_log import read_log
+from dough_framework.recording.mcap_file import (
     FORMAT_VERSION,
     METADATA_NAME,
     RecordingWarning,
@@ -299,7 +299,7 @@ def test_summary_and_indexes_are_valid_mcap(recorded: tuple[Path, list]) -> None
 def test_images_serialize_canonically_without_copies() -> None:
     from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
-    from dough_framework import foxglove_msgs as fx
+    from dough_framework.recording import foxglove as fx
 
     rng = np.random.default_rng(3)
     color = rng.integers(0, 256, (6, 7, 3), dtype=np.uint8)

@@ -13,8 +13,8 @@ from record_samples import rewrite
 from dough_framework.commands import replay as replay_command
 from dough_framework.errors import RecordingError
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording import RecordingWarning, Topic, read_recording
-from dough_framework.replay import ReplaySession, check_replay, replay_config
+from dough_framework.recording.mcap_file import RecordingWarning, Topic, read_recording
+from dough_framework.recording.replay import ReplaySession, check_replay, replay_config
 from dough_framework.types import Stroke
 
 FIXTURE = (

@@ -12,12 +12,12 @@ from dough_framework.plugins.stops.workspace import outside_workspace
 from dough_framework.config import WorkspaceParams
 from dough_framework.context import RunContext
 from dough_framework.errors import RecordingError
-from dough_framework.original_import import import_original
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
 from dough_framework.planning import Planner, PressParams
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording import Recording, read_recording
+from dough_framework.recording.mcap_file import Recording, read_recording
+from dough_framework.recording.original import import_original
 
 CAPTURES = (
     Path(__file__).resolve().parents[1].parent / "shared/reference/robotic-dough-shaping/captures"

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dough_framework.logs import LogWriter
-from dough_framework.report import build_report
-from dough_framework.report_runs import ReportError, target_from_radius
-from dough_framework.report_stats import mean_std
+from dough_framework.recording.csv_log import LogWriter
+from dough_framework.report.build import build_report
+from dough_framework.report.runs import ReportError, target_from_radius
+from dough_framework.report.stats import mean_std
 from dough_framework.types import IterationRecord, Metrics
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"

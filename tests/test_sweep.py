@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from dough_framework.report import build_report
-from dough_framework.sweep_progress import read_sweep
+from dough_framework.experiments.sweep_progress import read_sweep
+from dough_framework.report.build import build_report
 
 #: A small, fast run: half-resolution camera, one roll, only the recorder (log.csv and
 #: recording).

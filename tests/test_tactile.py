@@ -18,11 +18,9 @@ from widowx_helpers import running_bridge
 from dough_framework.cli import main
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
-from dough_framework.fsr import GRAVITY, Divider
-from dough_framework.hardware_clock import monotonic_clock
-from dough_framework.plugin_manager import build_plugin_manager
-from dough_framework.sim.arm import MotionTiming
-from dough_framework.tactile import (
+from dough_framework.hardware.clock import monotonic_clock
+from dough_framework.hardware.fsr import GRAVITY, Divider
+from dough_framework.hardware.tactile import (
     PressMeasurement,
     PressTestParams,
     StiffnessToPress,
@@ -32,6 +30,8 @@ from dough_framework.tactile import (
     press_stroke,
     summarise,
 )
+from dough_framework.plugin_manager import build_plugin_manager
+from dough_framework.sim.arm import MotionTiming
 
 
 def test_simulated_presses_are_reproducible_and_re_moulded() -> None:

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.report import build_report
+from dough_framework.report.build import build_report
 
 
 def add_parser(sub: Any) -> None:

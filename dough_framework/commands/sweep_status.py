@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.sweep_progress import status
+from dough_framework.experiments.sweep_progress import status
 
 
 def add_parser(sub: Any) -> None:

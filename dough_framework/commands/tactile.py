@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from dough_framework.tactile import (
+from dough_framework.hardware.tactile import (
     PressMeasurement,
     PressTestParams,
     StiffnessToPress,
@@ -96,7 +96,7 @@ def _measure_real(
 ) -> dict[str, list[PressMeasurement]]:
     from dough_framework.config import WorkspaceParams
     from dough_framework.context import RunContext
-    from dough_framework.hardware_clock import monotonic_clock
+    from dough_framework.hardware.clock import monotonic_clock
     from dough_framework.plugin_manager import build_plugin_manager
     from dough_framework.plugins.sensors.tactile_fsr import TactileFsrParams, open_reader
 

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from dough_framework.errors import ConfigError
-from dough_framework.logs import read_logs
+from dough_framework.recording.csv_log import read_logs
 from dough_framework.sim.materials import MaterialParams
 from dough_framework.types import FloatArray
 

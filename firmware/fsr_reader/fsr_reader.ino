@@ -2,7 +2,7 @@
 //
 // Circuit (Arduino UNO): 5V -- FSR 402 -- A0 -- R_ref (3 kOhm) -- GND, so
 // V(A0) = R_ref / (R_ref + R_FSR) * 5 V. Force is computed on the host
-// (dough_framework/fsr.py); this sketch only reports counts.
+// (dough_framework/hardware/fsr.py); this sketch only reports counts.
 //
 // Serial: 115200 baud, 8N1, lines end in "\r\n".
 //   READY,fsr_reader,<version>   once after every reset (opening the port resets an UNO)

@@ -29,7 +29,7 @@ from dough_framework import __version__, hookimpl
 from dough_framework.config import WorkspaceParams
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
-from dough_framework.hardware_clock import monotonic_clock
+from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.registry import Params
 from dough_framework.sim.arm import (
     MotionTiming,

@@ -30,7 +30,7 @@ import numpy as np
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
-from dough_framework.hardware_clock import monotonic_clock
+from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.registry import Params
 from dough_framework.types import CameraIntrinsics, FloatArray, Frame
 

@@ -5,7 +5,7 @@ Two ways to use it:
 - standalone, :class:`FsrReader` (what ``dough tactile`` uses): opens the serial port,
   waits for the board's ``READY`` line (opening the port resets an UNO), then a reader
   thread parses ``F,<seq>,<adc>`` lines into :class:`TactileReading` values with force
-  from ``dough_framework.fsr`` and monotonic timestamps;
+  from ``dough_framework.hardware.fsr`` and monotonic timestamps;
 - as the run's sensor, ``sensor=tactile_fsr sensor.camera=realsense``: it wraps the
   camera sensor named by ``camera`` (built with ``camera_params``) and writes the latest
   force into each frame's ``tactile_n``, so recordings keep the tactile reading of every
@@ -31,14 +31,14 @@ import serial
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
-from dough_framework.fsr import (
+from dough_framework.hardware.clock import monotonic_clock
+from dough_framework.hardware.fsr import (
     Divider,
     adc_to_newtons,
     adc_to_voltage,
     is_saturated,
     voltage_to_resistance,
 )
-from dough_framework.hardware_clock import monotonic_clock
 from dough_framework.registry import Params
 from dough_framework.types import Frame
 

@@ -7,9 +7,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from dough_framework.experiments import EXPERIMENTS, Experiment, label
-from dough_framework.report_runs import RunData
-from dough_framework.report_stats import Group, fmt, mean_std, value_at
+from dough_framework.experiments.definitions import EXPERIMENTS, Experiment, label
+from dough_framework.report.runs import RunData
+from dough_framework.report.stats import Group, fmt, mean_std, value_at
 
 #: Time (s) at which experiment E compares how fast the IoU has grown.
 EARLY_TIME_S = 100.0

@@ -18,7 +18,7 @@ from omegaconf import DictConfig
 
 from dough_framework.dcd import deform_by_sgd
 from dough_framework.geometry import circle_polygon, fill_polygon
-from dough_framework.report_runs import TARGET_INCHES, Condition
+from dough_framework.report.runs import TARGET_INCHES, Condition
 from dough_framework.types import FloatArray
 
 #: Display names of config values, by factor (the paper's spelling).

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from dough_framework.experiments import Experiment, label
-from dough_framework.report_runs import FACTORS, Condition, RunData
+from dough_framework.experiments.definitions import Experiment, label
+from dough_framework.report.runs import FACTORS, Condition, RunData
 
 
 def mean_std(values: Iterable[float]) -> tuple[float, float]:

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from dough_framework.experiments import Experiment, SyntheticResult, label
-from dough_framework.report_runs import RunData
+from dough_framework.experiments.definitions import Experiment, SyntheticResult, label
+from dough_framework.report.runs import RunData
 from dough_framework.types import FloatArray
 
 _COLORS = ("tab:green", "tab:orange", "tab:purple", "tab:blue", "tab:red", "tab:brown")

@@ -3,8 +3,8 @@
 A report reads any mix of:
 
 * run folders of ``dough run`` (single runs or jobs of a sweep): ``log.csv`` (the
-  original rig's CSV format, read by :mod:`dough_framework.logs`), the recording
-  (``*.mcap``, :mod:`dough_framework.recording`; it adds the stop reason, the action of
+  original rig's CSV format, read by :mod:`dough_framework.recording.csv_log`), the recording
+  (``*.mcap``, :mod:`dough_framework.recording.mcap_file`; it adds the stop reason, the action of
   every iteration and the Chamfer distance), Hydra's ``.hydra/`` (the resolved config and
   the command-line overrides) and ``error.txt`` for a run that failed;
 * folders of original-format CSV logs, such as the real exp01 logs.
@@ -27,9 +27,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from dough_framework.errors import DoughError
-from dough_framework.logs import LogError, RunLog, read_log
-from dough_framework.recording import Recording, RecordingWarning, read_recording
-from dough_framework.sweep_progress import ERROR_FILE, STATUS_FILE, error_summary
+from dough_framework.experiments.sweep_progress import ERROR_FILE, STATUS_FILE, error_summary
+from dough_framework.recording.csv_log import LogError, RunLog, read_log
+from dough_framework.recording.mcap_file import Recording, RecordingWarning, read_recording
 from dough_framework.types import FloatArray
 
 #: The factors of the paper's experiments, in table order (Hydra config groups).

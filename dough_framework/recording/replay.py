@@ -25,7 +25,7 @@ from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.kernel import Kernel, RunResult
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording import Recording, RecordingWarning, read_recording
+from dough_framework.recording.mcap_file import Recording, RecordingWarning, read_recording
 from dough_framework.registry import KINDS
 from dough_framework.types import Frame, IterationRecord, RollResult, Stroke
 

@@ -40,9 +40,9 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Metadata
 from mcap.stream_reader import StreamReader
 
-from dough_framework import foxglove_msgs as fx
 from dough_framework.errors import ConfigError, RecordingError
-from dough_framework.mcap_writer import COMPRESSIONS, ChunkWriter
+from dough_framework.recording import foxglove as fx
+from dough_framework.recording.chunks import COMPRESSIONS, ChunkWriter
 from dough_framework.types import (
     ActionKind,
     Frame,

@@ -1,8 +1,8 @@
 """``dough report``: the paper's tables and figures from runs, sweeps and real logs.
 
 :func:`build_report` collects the runs under some folders
-(:mod:`dough_framework.report_runs`), groups them by condition, assigns them to the
-paper's experiments (:mod:`dough_framework.experiments`), checks the paper's findings
+(:mod:`dough_framework.report.runs`), groups them by condition, assigns them to the
+paper's experiments (:mod:`dough_framework.experiments.definitions`), checks the paper's findings
 on them and writes ``report.md``, ``report.json`` and PNG figures into one folder.
 Statistics are over runs: mean and population standard deviation (as the reference
 README's table), "max IoU" is the best IoU any run reached.
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from dough_framework.experiments import (
+from dough_framework.experiments.definitions import (
     EXPERIMENTS,
     Experiment,
     SyntheticParams,
@@ -24,14 +24,14 @@ from dough_framework.experiments import (
     label,
     synthetic_deformation,
 )
-from dough_framework.report_figures import (
+from dough_framework.report.figures import (
     experiment_figure,
     overview_figure,
     sim_vs_real_figure,
     synthetic_figure,
 )
-from dough_framework.report_findings import findings
-from dough_framework.report_runs import (
+from dough_framework.report.findings import findings
+from dough_framework.report.runs import (
     FACTORS,
     Collection,
     Condition,
@@ -39,7 +39,7 @@ from dough_framework.report_runs import (
     RunData,
     collect,
 )
-from dough_framework.report_stats import Group, condition_name, fmt, group_runs, rounded
+from dough_framework.report.stats import Group, condition_name, fmt, group_runs, rounded
 
 
 def _pm(mean: float | None, std: float | None, digits: int = 3) -> str:

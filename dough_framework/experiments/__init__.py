@@ -1,0 +1,1 @@
+"""The paper's experiments as sweeps, and the progress of a sweep."""

@@ -1,0 +1,1 @@
+"""Host side of real hardware: FSR conversion, reader clock, the tactile experiment."""
