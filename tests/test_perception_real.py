@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from reference_data import CAPTURES
 
 from dough_framework.errors import PerceptionError
 from dough_framework.geometry import polygon_centroid
@@ -16,8 +17,6 @@ from dough_framework.perception.rig import AffineRig, PinholeRig
 from dough_framework.perception.targets import CircleTargetParams, find_circle
 from dough_framework.types import Frame
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-CAPTURES = SHARED / "reference" / "robotic-dough-shaping" / "captures"
 BLOBS = [f"{c}{i}" for c in ("green", "orange", "purple") for i in (1, 2, 3)]
 
 pytestmark = pytest.mark.skipif(not CAPTURES.is_dir(), reason="../shared reference data absent")

@@ -5,12 +5,12 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 from omegaconf import OmegaConf
+from reference_data import CAPTURES as REFERENCE_CAPTURES
 from scipy.spatial import ConvexHull
 
 from dough_framework.context import RunContext
@@ -421,8 +421,7 @@ def test_results_do_not_touch_the_input(ctx: RunContext) -> None:
 
 # ------------------------------------------------------------------ real clouds
 
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
-CAPTURES = REFERENCE / "robotic-dough-shaping" / "captures" / "dough-colors"
+CAPTURES = REFERENCE_CAPTURES / "dough-colors"
 #: cloud (camera depth-optical frame) -> robot base, with the rig's measured z correction
 CAMERA_TO_BASE = np.array(
     [

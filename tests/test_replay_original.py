@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from dough_framework.plugins.stops.workspace import outside_workspace
+from reference_data import CAPTURES
 
 from dough_framework.config import WorkspaceParams
 from dough_framework.context import RunContext
@@ -19,9 +20,6 @@ from dough_framework.plugin_manager import DoughPluginManager, build_plugin_mana
 from dough_framework.recording.mcap_file import Recording, read_recording
 from dough_framework.recording.original import import_original
 
-CAPTURES = (
-    Path(__file__).resolve().parents[1].parent / "shared/reference/robotic-dough-shaping/captures"
-)
 #: The original's Hough radii on targets/d5..d8 (reference README).
 HOUGH_RADIUS_PX = {"d5": 64, "d6": 76, "d7": 90, "d8": 103}
 

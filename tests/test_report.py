@@ -9,15 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from reference_data import EXP01
 
 from dough_framework.recording.csv_log import LogWriter
 from dough_framework.report.build import build_report
 from dough_framework.report.runs import ReportError, target_from_radius
 from dough_framework.report.stats import mean_std
 from dough_framework.types import IterationRecord, Metrics
-
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-EXP01 = SHARED / "reference" / "robotic-dough-shaping" / "logs" / "exp01"
 
 #: Final IoU, mean +- population std over 3 runs, from the reference README.
 README_TABLE = {

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from reference_data import EXP01
 
 from dough_framework.sim.calibration import (
     IOU_SCALE,
@@ -15,14 +14,7 @@ from dough_framework.sim.calibration import (
     real_curves,
 )
 
-LOGS = (
-    Path(__file__).resolve().parents[1].parent
-    / "shared"
-    / "reference"
-    / "robotic-dough-shaping"
-    / "logs"
-    / "exp01"
-)
+LOGS = EXP01
 
 
 def run(iou: list[float]) -> tuple[np.ndarray, np.ndarray]:

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 import pytest
+from reference_data import REFERENCE
 from scipy.ndimage import map_coordinates
 
 from dough_framework.errors import ConfigError
@@ -296,9 +296,6 @@ def test_explicit_extrinsic_and_bad_parameters() -> None:
     bad.h[3, 3] = np.nan
     with pytest.raises(RenderError, match="finite"):
         camera().render(bad, GREEN, None)
-
-
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared/reference/robotic-dough-shaping"
 
 
 def top_noise_mm(cloud: np.ndarray) -> float:
