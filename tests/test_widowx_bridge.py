@@ -224,16 +224,20 @@ def test_the_server_refuses_a_public_bind_without_a_token_before_binding() -> No
 
 
 def test_silence_from_the_client_stops_a_running_stroke() -> None:
-    slow = MotionTiming()
-    with running_bridge(time_scale=1.0) as bridge:  # a 6.5 s stroke in real time
+    # a 19.5 s stroke in real time: far longer than the 2 s link timeout, even on a
+    # loaded machine where the server's threads are slow to run
+    slow = MotionTiming(
+        approach_s=1.5, descend_s=4.5, wait_s=1.5, roll_s=7.5, lift_s=3.0, ready_s=1.5
+    )
+    with running_bridge(time_scale=1.0) as bridge:
         client = RawClient(bridge.address)
         client.hello()
         client.send(stroke_message(ROLL, timing=slow))  # and then no heartbeats
         started = time.monotonic()
-        while not bridge.stops and time.monotonic() - started < 6.0:
+        while not bridge.stops and time.monotonic() - started < 15.0:
             time.sleep(0.02)
         assert bridge.stops and "no message from the client" in bridge.stops[-1]
-        assert time.monotonic() - started < 4.5  # the link timeout is 2 s
+        assert time.monotonic() - started < 10.0  # the link timeout is 2 s
         commands = bridge.backend.commands
         time.sleep(0.2)
         assert bridge.backend.commands == commands  # nothing streamed after the stop

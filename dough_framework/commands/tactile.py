@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from dough_framework.config import target_center
 from dough_framework.hardware.tactile import (
     PressMeasurement,
     PressTestParams,
@@ -38,7 +39,7 @@ def add_parser(sub: Any) -> None:
     parser.add_argument("--presses", type=int, default=5)
     parser.add_argument("--depth-mm", type=float, default=5.0, help="press depth below the top")
     parser.add_argument("--dough-height-mm", type=float, default=17.5, help="moulded height")
-    parser.add_argument("--xy", type=float, nargs=2, default=[0.172, 0.006], metavar=("X", "Y"))
+    parser.add_argument("--xy", type=float, nargs=2, default=target_center(), metavar=("X", "Y"))
     parser.add_argument("--seed", type=int, default=0, help="simulation: seed of the moulds")
     parser.add_argument("--out", type=Path, default=Path("outputs/tactile"))
     real = parser.add_argument_group("real rig")

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from dough_framework.config import target_center
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.sim.arm import MotionTiming
 from dough_framework.types import Stroke
@@ -48,7 +49,7 @@ class PressTestParams:
     presses: int = 5
     depth_m: float = 0.005
     dough_height_m: float = 0.0175
-    xy: list[float] = field(default_factory=lambda: [0.172, 0.006])
+    xy: list[float] = field(default_factory=target_center)
     z_contact: float = 0.06
     settle_s: float = 0.4
     tare_s: float = 0.3

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dough_framework.config import TARGET_CENTER_M
 from dough_framework.types import CameraIntrinsics, FloatArray, Frame
 
 SHEET_BGR = (208, 212, 214)
@@ -34,7 +35,7 @@ class Scene:
     """What a synthetic frame shows and how the camera sees it."""
 
     blobs: list[Blob] = field(default_factory=list)
-    target_center: tuple[float, float] = (0.172, 0.006)
+    target_center: tuple[float, float] = TARGET_CENTER_M
     target_radius: float = 0.0508
     line_width: float = 0.001
     camera_height: float = 0.6

@@ -20,6 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from dough_framework.config import target_center
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.params import PerceptionParams
@@ -41,10 +42,6 @@ FIT_RESIDUAL_PX = 3.0
 MIN_INSIDE = 0.9
 
 
-def _default_center() -> list[float]:
-    return [0.172, 0.006]  # the real rig's target centre (base frame, metres)
-
-
 @dataclass
 class CircleTargetParams(Params):
     """A printed circle of ``diameter_in`` inches centred at ``center_m`` (base xy).
@@ -55,7 +52,7 @@ class CircleTargetParams(Params):
 
     name: str = "circle"
     diameter_in: float = 4.0
-    center_m: list[float] = field(default_factory=_default_center)
+    center_m: list[float] = field(default_factory=target_center)
     detect: bool = True
     hough_dp: float = 1.0
     hough_min_dist: float = 180.0
@@ -74,7 +71,7 @@ class EllipseTargetParams(Params):
     name: str = "ellipse"
     axes_in: list[float] = field(default_factory=lambda: [4.5, 3.5])
     angle_deg: float = 0.0
-    center_m: list[float] = field(default_factory=_default_center)
+    center_m: list[float] = field(default_factory=target_center)
     detect: bool = True
 
 
@@ -88,7 +85,7 @@ class MaskTargetParams(Params):
     name: str = "mask"
     path: str = ""
     mm_per_px: float = 1.0
-    center_m: list[float] = field(default_factory=_default_center)
+    center_m: list[float] = field(default_factory=target_center)
     angle_deg: float = 0.0
 
 

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from dough_framework.config import target_center
 from dough_framework.errors import ConfigError, DoughError
 from dough_framework.sim.arm import PinPose
 from dough_framework.sim.heightfield import HeightField
@@ -77,7 +78,7 @@ class CameraParams:
     cy: float = 240.0
     extrinsic: list[float] | None = None
     mount_height_m: float = 0.60
-    look_at: list[float] = field(default_factory=lambda: [0.172, 0.006])
+    look_at: list[float] = field(default_factory=target_center)
     roll_deg: float = 0.0
     tilt_deg: float = 0.0
     depth_fx_px: float = 337.0

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dough_framework.config import target_center
 from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.relax import relax
@@ -31,7 +32,7 @@ class InitialShape:
     radius_m: float = 0.027
     height_m: float = 0.0175
     edge_radius_m: float = 0.004
-    center_m: list[float] = field(default_factory=lambda: [0.172, 0.006])
+    center_m: list[float] = field(default_factory=target_center)
     radius_sigma_m: float = 0.0008
     height_sigma_m: float = 0.0008
     edge_sigma_m: float = 0.001
