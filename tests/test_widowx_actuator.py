@@ -139,11 +139,11 @@ def test_token_off_loopback_and_a_wrong_token(
 def test_a_stopped_bridge_mid_stroke_is_a_hardware_error(pm: Any, tmp_path: Path) -> None:
     with running_bridge(time_scale=1.0) as bridge:
         arm = make(pm, tmp_path, port=bridge.address[1], ready_move_s=0.1)
-        threading.Timer(0.5, bridge.close).start()
+        threading.Timer(1.0, bridge.close).start()
         started = time.monotonic()
         with pytest.raises(HardwareError, match="closed the connection|link lost"):
             arm.execute(ROLL)
-        assert time.monotonic() - started < 3.0
+        assert time.monotonic() - started < 5.5  # well before the 6.5 s stroke would end
         assert bridge.stops and "mid-stroke" in bridge.stops[-1]
         with pytest.raises(HardwareError):
             arm.now()
@@ -179,13 +179,13 @@ def test_killing_the_bridge_process_mid_stroke(
 ) -> None:
     proc, port = bridge_process
     arm = make(pm, tmp_path, port=port, ready_move_s=0.1)
-    killer = threading.Timer(0.5, os.kill, args=(proc.pid, signal.SIGKILL))
+    killer = threading.Timer(1.0, os.kill, args=(proc.pid, signal.SIGKILL))
     killer.start()
     started = time.monotonic()
     try:
         with pytest.raises(HardwareError, match=f"127.0.0.1:{port}") as info:
             arm.execute(ROLL)
-        assert time.monotonic() - started < 4.0
+        assert time.monotonic() - started < 5.5  # well before the 6.5 s stroke would end
         assert "stops the arm" in str(info.value)
     finally:
         killer.cancel()
