@@ -144,7 +144,10 @@ def test_a_stopped_bridge_mid_stroke_is_a_hardware_error(pm: Any, tmp_path: Path
         with pytest.raises(HardwareError, match="closed the connection|link lost"):
             arm.execute(ROLL)
         assert time.monotonic() - started < 5.5  # well before the 6.5 s stroke would end
-        assert bridge.stops and "mid-stroke" in bridge.stops[-1]
+        deadline = time.monotonic() + 3.0  # the bridge logs its stop from its own thread
+        while not any("mid-stroke" in e for e in bridge.stops) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert any("mid-stroke" in entry for entry in bridge.stops)
         with pytest.raises(HardwareError):
             arm.now()
         arm.close()

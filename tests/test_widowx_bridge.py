@@ -223,6 +223,12 @@ def test_the_server_refuses_a_public_bind_without_a_token_before_binding() -> No
         BridgeServer(SimBackend(LedgerWorld()), host="0.0.0.0", port=0)
 
 
+def _stopped(bridge: BridgeServer, why: str) -> bool:
+    """Whether the bridge logged a stop for ``why`` (the stroke's own "stopped" entry
+    and the link's entry arrive from two threads, in either order)."""
+    return any(why in entry for entry in bridge.stops)
+
+
 def test_silence_from_the_client_stops_a_running_stroke() -> None:
     # a 19.5 s stroke in real time: far longer than the 2 s link timeout, even on a
     # loaded machine where the server's threads are slow to run
@@ -234,9 +240,11 @@ def test_silence_from_the_client_stops_a_running_stroke() -> None:
         client.hello()
         client.send(stroke_message(ROLL, timing=slow))  # and then no heartbeats
         started = time.monotonic()
-        while not bridge.stops and time.monotonic() - started < 15.0:
+        while (
+            not _stopped(bridge, "no message from the client") and time.monotonic() - started < 15
+        ):
             time.sleep(0.02)
-        assert bridge.stops and "no message from the client" in bridge.stops[-1]
+        assert _stopped(bridge, "no message from the client")
         assert time.monotonic() - started < 10.0  # the link timeout is 2 s
         commands = bridge.backend.commands
         time.sleep(0.2)
@@ -254,9 +262,9 @@ def test_a_client_vanishing_mid_stroke_stops_the_arm() -> None:
             time.sleep(0.01)  # wait until the arm moves (under load this takes a while)
         client.close()
         deadline = time.monotonic() + 4.0
-        while not bridge.stops and time.monotonic() < deadline:
+        while not _stopped(bridge, "link dropped mid-stroke") and time.monotonic() < deadline:
             time.sleep(0.02)
-        assert bridge.stops and "link dropped mid-stroke" in bridge.stops[-1]
+        assert _stopped(bridge, "link dropped mid-stroke")
         assert bridge.backend.holds >= 1 and not bridge.backend.world.strokes
 
 
