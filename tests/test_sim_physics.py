@@ -8,14 +8,17 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from scipy.ndimage import distance_transform_edt
 
 from dough_framework.errors import ConfigError
-from dough_framework.sim.dough import DoughPhysics, Pin
+from dough_framework.sim.dough import DoughPhysics
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
+from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring, balance, dough_force
 from dough_framework.sim.relax import max_excess, relax, settle
+from dough_framework.sim.sweep import nearest_free, spread_into
 
 CENTRE = (0.172, 0.006)
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
@@ -129,7 +132,7 @@ def test_press_balance_is_where_arm_and_dough_forces_meet() -> None:
     depth = 0.016 - Pin().underside(s_r, s_a)  # a flat 16 mm layer under the pin
     result = balance(depth, -0.006, arm, 20e3, 1e-6, 0.017)
     assert 0.0 < result.z < 0.016
-    resisted = dough_force(np.sort(depth, axis=None), result.z, 1e-6, 20e3, 0.017)
+    resisted = dough_force(depth.ravel(), result.z, 1e-6, 20e3, 0.017)
     assert result.force_n == pytest.approx(resisted, rel=0.05)
     assert result.force_n <= arm.force_cap_n
 
@@ -151,6 +154,38 @@ def test_pin_underside_is_the_cylinder_with_rounded_ends() -> None:
     assert g[1] == pytest.approx(0.017 - math.sqrt(0.017**2 - 0.01**2))
     assert g[2] > 0.0 and g[3] == 0.0
     assert math.isinf(g[4])
+
+
+# ------------------------------------------------------------------ compiled pieces
+@pytest.mark.parametrize("seed", range(4))
+def test_nearest_free_is_the_exact_euclidean_nearest(seed: int) -> None:
+    """Against scipy's exact distance transform (ties may pick another cell at the
+    same distance)."""
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((37, 53)) < (0.6, 0.9, 0.99, 0.999)[seed]
+    blocked[10:30, 5:45] = True  # a contact patch: cells far from any free cell
+    rows, cols = nearest_free(blocked)
+    assert not blocked[rows, cols].any()
+    ii, jj = np.indices(blocked.shape)
+    found = np.hypot(ii - rows, jj - cols)
+    np.testing.assert_allclose(found, distance_transform_edt(blocked), atol=1e-12)
+
+
+def test_spread_conserves_the_amount_and_lands_only_on_free_cells() -> None:
+    rng = np.random.default_rng(5)
+    amount = np.where(rng.random((30, 40)) < 0.05, rng.random((30, 40)), 0.0)
+    free = rng.random((30, 40)) < 0.5
+    free[:8, :8] = False
+    amount[:8, :8] = 0.0
+    amount[3, 3] = 1.0  # no free cell within reach: stays on its cell
+    out = np.zeros_like(amount)
+    spread_into(out, amount, free)
+    assert out.sum() == pytest.approx(amount.sum(), rel=1e-12)
+    assert out[3, 3] == 1.0
+    others = np.ones_like(free)
+    others[3, 3] = False
+    assert np.all(out[~free & others] == 0.0)
+    assert out.min() >= 0.0
 
 
 # ------------------------------------------------------------------ relaxation

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from dough_framework.types import FloatArray
 
@@ -42,10 +43,6 @@ class ArmSpring:
     force_cap_n: float = 40.0
     contact_ee_z: float = 0.06
 
-    def force(self, z: float, z_cmd: float) -> float:
-        """Downward force (N) with the pin bottom at ``z`` and commanded at ``z_cmd``."""
-        return min(self.stiffness_n_per_m * max(z - z_cmd, 0.0), self.force_cap_n)
-
 
 @dataclass(frozen=True)
 class Balance:
@@ -55,20 +52,86 @@ class Balance:
     force_n: float
 
 
+@njit(cache=True)
 def dough_force(
-    depth_sorted: FloatArray, z: float, cell_area: float, flow_stress: float, radius: float
+    depth: FloatArray, z: float, cell_area: float, flow_stress: float, radius: float
 ) -> float:
     """Resisting force (N) with the pin bottom at ``z``.
 
-    ``depth_sorted`` holds, ascending, ``h - g`` of every cell under the pin (thickness
-    minus the underside's offset above the pin bottom): a cell is in contact when its
+    ``depth`` holds ``h - g`` of every cell under the pin (thickness minus the
+    underside's offset above the pin bottom; any order): a cell is in contact when its
     value exceeds ``z``.
     """
-    n = depth_sorted.size - int(np.searchsorted(depth_sorted, z, side="right"))
+    n = 0
+    deepest = -np.inf
+    for d in depth:
+        n += d > z
+        deepest = max(deepest, d)
+    return _resist(n, deepest, z, cell_area, flow_stress, radius)
+
+
+@njit(cache=True)
+def _resist(
+    n: int, deepest: float, z: float, cell_area: float, flow_stress: float, radius: float
+) -> float:
+    """The dough's force with ``n`` cells in contact and the deepest at ``deepest``."""
     if n == 0:
         return 0.0
-    chord = math.sqrt(2.0 * radius * max(float(depth_sorted[-1]) - z, 0.0))
+    chord = math.sqrt(2.0 * radius * max(deepest - z, 0.0))
     return flow_stress * cell_area * n * (1.0 + chord / (2.0 * max(z, MIN_GAP_M)))
+
+
+@njit(cache=True)
+def _arm_force(z: float, z_cmd: float, stiffness: float, cap: float) -> float:
+    return min(stiffness * max(z - z_cmd, 0.0), cap)
+
+
+@njit(cache=True)
+def balance_depths(
+    depth: FloatArray,
+    z_cmd: float,
+    stiffness: float,
+    cap: float,
+    flow_stress: float,
+    cell_area: float,
+    radius: float,
+    z_floor: float,
+    tol: float,
+) -> tuple[float, float]:
+    """:func:`balance` on a 1-D array of depths with the arm as its stiffness and cap;
+    returns ``(z, force)`` (compiled, for the pin's sweep)."""
+    lo = max(z_cmd, z_floor, 0.0)
+    cand = depth[depth > lo]
+    if cand.size == 0:  # nothing reaches the commanded height
+        return lo, (_arm_force(lo, z_cmd, stiffness, cap) if lo > z_cmd else 0.0)
+    f_lo = dough_force(cand, lo, cell_area, flow_stress, radius)
+    if _arm_force(lo, z_cmd, stiffness, cap) >= f_lo:  # the arm wins down to lo
+        return lo, _arm_force(lo, z_cmd, stiffness, cap)
+    # Bisection on the contact count. Only the depths in (lo, hi] are still undecided:
+    # those above hi are in contact at every z left, those at or below lo at none.
+    deepest = cand.max()
+    hi = deepest
+    work = cand  # (a fresh array: boolean indexing copies)
+    n_work, n_above = work.size, 0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        n_mid = 0
+        for m in range(n_work):
+            n_mid += work[m] > mid
+        if _arm_force(mid, z_cmd, stiffness, cap) >= _resist(
+            n_above + n_mid, deepest, mid, cell_area, flow_stress, radius
+        ):
+            hi = mid
+            n_above += n_mid
+        else:
+            lo = mid
+        kept = 0
+        for m in range(n_work):
+            if lo < work[m] <= hi:
+                work[kept] = work[m]
+                kept += 1
+        n_work = kept
+    return hi, _arm_force(hi, z_cmd, stiffness, cap)
 
 
 def balance(
@@ -86,18 +149,15 @@ def balance(
 
     ``depth`` is ``h - g`` for the cells under the pin (any order, any shape).
     """
-    lo = max(z_cmd, z_floor, 0.0)
-    cand = np.sort(depth[depth > lo], axis=None)
-    if cand.size == 0:  # nothing reaches the commanded height
-        return Balance(lo, arm.force(lo, z_cmd) if lo > z_cmd else 0.0)
-    f_lo = dough_force(cand, lo, cell_area, flow_stress, radius)
-    if arm.force(lo, z_cmd) >= f_lo:  # the arm wins down to the plate / commanded height
-        return Balance(lo, arm.force(lo, z_cmd))
-    hi = float(cand[-1])
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if arm.force(mid, z_cmd) >= dough_force(cand, mid, cell_area, flow_stress, radius):
-            hi = mid
-        else:
-            lo = mid
-    return Balance(hi, arm.force(hi, z_cmd))
+    z, force = balance_depths(
+        np.ascontiguousarray(depth, dtype=np.float64).ravel(),
+        z_cmd,
+        arm.stiffness_n_per_m,
+        arm.force_cap_n,
+        flow_stress,
+        cell_area,
+        radius,
+        z_floor,
+        tol,
+    )
+    return Balance(float(z), float(force))

@@ -27,10 +27,11 @@ from dough_framework.sim.arm import (
     ready_pose,
 )
 from dough_framework.sim.camera import CameraParams, SimCamera
-from dough_framework.sim.dough import DoughPhysics, Pin
+from dough_framework.sim.dough import DoughPhysics
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material
+from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring
 from dough_framework.types import FloatArray, Frame, RollResult, Stroke
 

@@ -1,0 +1,301 @@
+"""The pin's sweep from S to E, compiled with numba: press, displace, re-deposit, relax.
+
+:func:`sweep` runs every sub-step of one stroke (the model is described in
+:mod:`dough_framework.sim.dough`) on a window of the height field. Per sub-step it
+finds the pin-bottom height where arm and dough balance
+(:func:`~dough_framework.sim.press.balance_depths`), removes the penetration, puts the
+removed volume back (:func:`_deposit`: the lane's bow wave ahead of the contact line,
+the rest on the nearest free cell (:func:`nearest_free`), smeared by
+:func:`spread_into`) and every
+``RELAX_EVERY`` sub-steps relaxes the moved material
+(:func:`~dough_framework.sim.relax.relax_sweeps`). Each sub-step is a few hundred
+microseconds of numpy calls in plain Python; compiled, the whole stroke costs about
+that. The first call in a fresh environment compiles (a few seconds, cached on disk
+by numba afterwards).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from dough_framework.sim.pin import across_rise, along_rise
+from dough_framework.sim.press import balance_depths
+from dough_framework.sim.relax import relax_sweeps
+from dough_framework.types import BoolArray, FloatArray
+
+IntArray = npt.NDArray[np.intp]
+
+#: Pad (cells) around the pin's footprint so that free cells always surround the contact.
+PAD = 3
+#: Margin (cells) around the contact's bounding box for re-deposition.
+MARGIN = 6
+#: Relax (one sweep, contact frozen) every this many sub-steps.
+RELAX_EVERY = 4
+#: Width (cells, odd) of the box over which each sub-step's deposits are smeared.
+SPREAD = 7
+#: Tolerance (m) of the press balance.
+PRESS_TOL = 1e-5
+
+
+@njit(cache=True)
+def spread_into(out: FloatArray, amount: FloatArray, free: BoolArray) -> None:
+    """Add ``amount`` to ``out``, each cell's amount smeared evenly over the ``free``
+    cells of the ``SPREAD`` x ``SPREAD`` box around it (so the sum is conserved; an
+    amount with no free cell within reach stays on its cell). Deposits are sparse, so
+    the loop runs over the nonzero amounts."""
+    ny, nx = amount.shape
+    r = SPREAD // 2
+    for i in range(ny):
+        for j in range(nx):
+            if amount[i, j] == 0.0:
+                continue
+            a0, a1, b0, b1 = max(i - r, 0), min(i + r + 1, ny), max(j - r, 0), min(j + r + 1, nx)
+            n_free = 0
+            for a in range(a0, a1):
+                for b in range(b0, b1):
+                    n_free += free[a, b]
+            if n_free == 0:
+                out[i, j] += amount[i, j]
+                continue
+            share = amount[i, j] / n_free
+            for a in range(a0, a1):
+                for b in range(b0, b1):
+                    if free[a, b]:
+                        out[a, b] += share
+
+
+@njit(cache=True)
+def nearest_free(blocked: BoolArray) -> tuple[IntArray, IntArray]:
+    """Row and column of the nearest (Euclidean) cell that is not ``blocked``, for every
+    cell (a free cell is its own nearest; with no free cell at all, every cell is).
+
+    Exact separable transform: per column the nearest free row, then per row the lower
+    envelope of the parabolas ``(j - j')^2 + d_col(j')^2`` (Felzenszwalb-Huttenlocher).
+    Ties go to the smaller row, then the smaller column.
+    """
+    ny, nx = blocked.shape
+    big = np.inf
+    col_row = np.full((ny, nx), -1, dtype=np.intp)
+    col_d2 = np.full((ny, nx), big)
+    for j in range(nx):
+        last = -1
+        for i in range(ny):  # nearest free row at or above
+            if not blocked[i, j]:
+                last = i
+            col_row[i, j] = last
+        nxt = -1
+        for i in range(ny - 1, -1, -1):  # nearest free row at or below, if closer
+            if not blocked[i, j]:
+                nxt = i
+            up = col_row[i, j]
+            if nxt >= 0 and (up < 0 or nxt - i < i - up):
+                col_row[i, j] = nxt
+            if col_row[i, j] >= 0:
+                col_d2[i, j] = float((i - col_row[i, j]) ** 2)
+    rows = np.empty((ny, nx), dtype=np.intp)
+    cols = np.empty((ny, nx), dtype=np.intp)
+    v = np.empty(nx, dtype=np.intp)
+    z = np.empty(nx + 1)
+    for i in range(ny):
+        f = col_d2[i]
+        k = -1
+        for q in range(nx):
+            if f[q] == big:
+                continue
+            if k < 0:
+                k = 0
+                v[0] = q
+                z[0] = -big
+                z[1] = big
+                continue
+            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+            while s <= z[k]:
+                k -= 1
+                s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+            k += 1
+            v[k] = q
+            z[k] = s
+            z[k + 1] = big
+        if k < 0:  # no free cell in this row's reach at all: nowhere to go
+            for q in range(nx):
+                rows[i, q] = i
+                cols[i, q] = q
+            continue
+        kk = 0
+        for q in range(nx):
+            while z[kk + 1] < q:
+                kk += 1
+            rows[i, q] = col_row[i, v[kk]]
+            cols[i, q] = v[kk]
+    return rows, cols
+
+
+@njit(cache=True)
+def _touches(mask: BoolArray, i: int, j: int) -> bool:
+    """Whether ``mask`` holds cell ``(i, j)`` or one of its 8 neighbours."""
+    for a in range(max(i - 1, 0), min(i + 2, mask.shape[0])):
+        for b in range(max(j - 1, 0), min(j + 2, mask.shape[1])):
+            if mask[a, b]:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _deposit(
+    hs: FloatArray,
+    e: FloatArray,
+    contact: BoolArray,
+    rear: BoolArray,
+    s_u: FloatArray,
+    lanes: IntArray,
+    n_lanes: int,
+    bow_wave: float,
+) -> None:
+    """Put the removed volume ``e`` back (the rule is described in
+    :meth:`dough_framework.sim.dough.DoughPhysics.roll`): per lane (lanes run along the
+    motion) the bow wave goes onto the lane's free cells just ahead of the contact line,
+    the rest onto the nearest free cell; everything is then smeared over free cells."""
+    ny, nx = hs.shape
+    blocked = contact | rear
+    front = np.zeros((ny, nx), dtype=np.bool_)
+    lane_cells = np.zeros(n_lanes, dtype=np.intp)
+    for i in range(ny):
+        for j in range(nx):
+            if not blocked[i, j] and s_u[i, j] > 0.0 and _touches(contact, i, j):
+                front[i, j] = True
+                lane_cells[lanes[i, j]] += 1
+    to_row, to_col = nearest_free(blocked)
+    add = np.zeros((ny, nx))
+    lane_volume = np.zeros(n_lanes)
+    for i in range(ny):
+        for j in range(nx):
+            if contact[i, j]:
+                ahead = 0.0
+                if lane_cells[lanes[i, j]] > 0:
+                    ahead = e[i, j] * (1.0 if rear[i, j] else bow_wave)
+                    lane_volume[lanes[i, j]] += ahead
+                add[to_row[i, j], to_col[i, j]] += e[i, j] - ahead
+    for i in range(ny):
+        for j in range(nx):
+            if front[i, j]:
+                add[i, j] += lane_volume[lanes[i, j]] / lane_cells[lanes[i, j]]
+    spread_into(hs, add, ~blocked)
+
+
+@njit(cache=True)
+def sweep(
+    win: FloatArray,
+    before: FloatArray,
+    touched: BoolArray,
+    s_r0: FloatArray,
+    s_a0: FloatArray,
+    s_u0: FloatArray,
+    lanes: IntArray,
+    n_lanes: int,
+    fixed: FloatArray,
+    along_motion: bool,
+    geometry: tuple[
+        float, float, float, float, float, float, float, float, float, float, float, float
+    ],
+    path: tuple[int, float, float, float],
+    material: tuple[float, float, float, float, float, float],
+    arm: tuple[float, float],
+) -> tuple[float, float, float, float]:
+    """Sweep the pin over ``win`` (modified in place; ``before`` is its copy at the start
+    and ``touched`` collects the cells the pin touched).
+
+    ``s_r0, s_a0, s_u0``: each cell's offset from S across the pin axis, along it and
+    along the motion; ``lanes``: each cell's lane (0..n_lanes-1); ``fixed``: the part of
+    the underside that the motion does not change (the rounded ends while rolling, the
+    cross-section while pushing along the axis). ``geometry``: pin radius, half length
+    and end radius, grid cell, the window's first cell centre relative to S (x, y), the
+    motion direction (ux, uy), the pin centre's rates across / along its axis per unit
+    of travel (ur, ua) and the footprint's half extents in x and y (hx, hy). ``path``:
+    sub-steps, their length, commanded pin-bottom height at S and at E. ``material``:
+    flow stress, rolling stress factor, sink slope, bow wave, tan(relax angle),
+    cohesion. ``arm``: stiffness, force cap.
+
+    Returns the press force and pin-bottom height at S, the largest force during the
+    sweep and the displaced volume (m^3).
+    """
+    radius, half_length, end_radius, cell, x0, y0, ux, uy, ur, ua, hx, hy = geometry
+    n_sub, step, z_cmd0, z_cmd1 = path
+    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion = material
+    stiffness, cap = arm
+    ny, nx = win.shape
+    cell_area = cell * cell
+    press_force = max_force = displaced = 0.0
+    press_z = max(z_cmd0, 0.0)
+    z_prev = 0.0
+    for k in range(n_sub + 1):
+        t = step * k
+        z_cmd = z_cmd0 + (z_cmd1 - z_cmd0) * k / n_sub
+        ci, cj = (t * uy - y0) / cell, (t * ux - x0) / cell  # pin centre (cells)
+        i0 = max(int(ci - hy / cell) - PAD, 0)
+        i1 = min(int(ci + hy / cell) + PAD + 2, ny)
+        j0 = max(int(cj - hx / cell) - PAD, 0)
+        j1 = min(int(cj + hx / cell) + PAD + 2, nx)
+        if i1 - i0 < 3 or j1 - j0 < 3:
+            continue
+        hs = win[i0:i1, j0:j1]
+        floor = 0.0 if k == 0 else z_prev - sink_slope * step
+        lo = max(z_cmd, floor, 0.0)
+        if hs.max() <= lo:  # nothing reaches the pin
+            z_prev = lo
+            continue
+        my, mx = hs.shape
+        g = np.empty((my, mx))
+        for i in range(my):
+            for j in range(mx):
+                if along_motion:
+                    moving = along_rise(s_a0[i0 + i, j0 + j] - t * ua, half_length, end_radius)
+                else:
+                    moving = across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
+                g[i, j] = fixed[i0 + i, j0 + j] + moving
+        stress = flow_stress * (1.0 if k == 0 else rolling_factor)
+        z, force = balance_depths(
+            (hs - g).ravel(), z_cmd, stiffness, cap, stress, cell_area, radius, floor, PRESS_TOL
+        )
+        z_prev = z
+        if k == 0:
+            press_force, press_z = force, z
+        contact = hs > z + g
+        a0, a1, b0, b1 = my, -1, mx, -1
+        for i in range(my):
+            for j in range(mx):
+                if contact[i, j]:
+                    a0, a1 = min(a0, i), max(a1, i)
+                    b0, b1 = min(b0, j), max(b1, j)
+        if a1 < 0:
+            continue
+        # work on the contact's bounding box plus a margin that always holds free cells
+        a0, a1 = max(a0 - MARGIN, 0), min(a1 + MARGIN + 1, my)
+        b0, b1 = max(b0 - MARGIN, 0), min(b1 + MARGIN + 1, mx)
+        cc = contact[a0:a1, b0:b1]
+        if cc.all():
+            continue
+        max_force = max(max_force, force)
+        hc, gc = hs[a0:a1, b0:b1], g[a0:a1, b0:b1]
+        wi, wj = i0 + a0, j0 + b0  # the box's first cell in the window
+        by, bx = hc.shape
+        e = np.zeros((by, bx))
+        s_u = np.empty((by, bx))
+        rear = np.zeros((by, bx), dtype=np.bool_)
+        for i in range(by):
+            for j in range(bx):
+                if cc[i, j]:
+                    e[i, j] = hc[i, j] - (z + gc[i, j])
+                    hc[i, j] -= e[i, j]
+                    displaced += e[i, j] * cell_area
+                s_u[i, j] = s_u0[wi + i, wj + j] - t
+                if k > 0:  # rolling: the strip behind and the plate beyond the pin's ends
+                    beyond = abs(s_a0[wi + i, wj + j] - t * ua) >= half_length
+                    rear[i, j] = (s_u[i, j] < 0.0 and np.isfinite(gc[i, j])) or beyond
+        _deposit(hc, e, cc, rear, s_u, lanes[wi : wi + by, wj : wj + bx], n_lanes, bow_wave)
+        if k % RELAX_EVERY == 0:  # the material the pin moved settles; the rest stays
+            still = cc | (hc == before[wi : wi + by, wj : wj + bx])
+            relax_sweeps(hc, cell, tan, cohesion, still, 1, 0.0)
+        touched[wi : wi + by, wj : wj + bx] |= cc
+    return press_force, press_z, max_force, displaced
