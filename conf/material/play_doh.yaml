@@ -2,7 +2,7 @@
 # Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.039, max height RMSE 2.08 mm.
+# IoU RMSE 0.038, max height RMSE 2.21 mm.
 defaults:
   - base
   - _self_
@@ -17,6 +17,7 @@ rolling_stress_factor: 3.737
 sink_slope: 0.1401
 relax_angle_deg: 80.0
 cohesion_m: 0.0
+granular: false
 bow_wave: 0.5058
 spring_back: 0.02
 crack_thickness_m: 0.0
@@ -30,6 +31,8 @@ fit:
   - bow_wave
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0386
-  max_height_rmse_mm: 2.084
+  iou_rmse: 0.0383
+  max_height_rmse_mm: 2.208
+  rolls_error: null
+  final_iou_error: null
   evaluations: 30
