@@ -23,7 +23,9 @@ per sub-step:
    Each sub-step's deposit is smeared over 7 x 7 cells of free plate and dough
    (a conservative masked box filter): the plastic zone is wider than one cell.
 4. Relax: every fourth sub-step, one sweep of slope relaxation
-   (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen.
+   (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen. A
+   granular material relaxes everywhere around the contact: the sand the pin disturbs
+   fails and avalanches, while a dough's untouched walls hold by its yield stress.
 
 After the sweep: elastic spring-back of the rolled strip (volume taken back from the
 cells that gained), then for crumbly materials tearing of moved layers thinner than
@@ -171,6 +173,7 @@ class DoughPhysics:
                 mat.bow_wave,
                 math.tan(math.radians(mat.relax_angle_deg)),
                 mat.cohesion_m,
+                mat.granular,
             ),
             (self.arm.stiffness_n_per_m, self.arm.force_cap_n),
         )

@@ -200,7 +200,7 @@ def sweep(
         float, float, float, float, float, float, float, float, float, float, float, float
     ],
     path: tuple[int, float, float, float],
-    material: tuple[float, float, float, float, float, float],
+    material: tuple[float, float, float, float, float, float, bool],
     arm: tuple[float, float],
 ) -> tuple[float, float, float, float]:
     """Sweep the pin over ``win`` (modified in place; ``before`` is its copy at the start
@@ -215,14 +215,14 @@ def sweep(
     of travel (ur, ua) and the footprint's half extents in x and y (hx, hy). ``path``:
     sub-steps, their length, commanded pin-bottom height at S and at E. ``material``:
     flow stress, rolling stress factor, sink slope, bow wave, tan(relax angle),
-    cohesion. ``arm``: stiffness, force cap.
+    cohesion, granular. ``arm``: stiffness, force cap.
 
     Returns the press force and pin-bottom height at S, the largest force during the
     sweep and the displaced volume (m^3).
     """
     radius, half_length, end_radius, cell, x0, y0, ux, uy, ur, ua, hx, hy = geometry
     n_sub, step, z_cmd0, z_cmd1 = path
-    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion = material
+    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion, granular = material
     stiffness, cap = arm
     ny, nx = win.shape
     cell_area = cell * cell
@@ -294,8 +294,9 @@ def sweep(
                     beyond = abs(s_a0[wi + i, wj + j] - t * ua) >= half_length
                     rear[i, j] = (s_u[i, j] < 0.0 and np.isfinite(gc[i, j])) or beyond
         _deposit(hc, e, cc, rear, s_u, lanes[wi : wi + by, wj : wj + bx], n_lanes, bow_wave)
-        if k % RELAX_EVERY == 0:  # the material the pin moved settles; the rest stays
-            still = cc | (hc == before[wi : wi + by, wj : wj + bx])
+        # the material the pin moved settles (granular: all it disturbed); the rest stays
+        if k % RELAX_EVERY == 0:
+            still = cc if granular else cc | (hc == before[wi : wi + by, wj : wj + bx])
             relax_sweeps(hc, cell, tan, cohesion, still, 1, 0.0)
         touched[wi : wi + by, wj : wj + bx] |= cc
     return press_force, press_z, max_force, displaced
