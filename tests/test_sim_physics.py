@@ -112,6 +112,27 @@ def test_a_stiffer_material_is_pressed_less() -> None:
     assert lows[0] < lows[1]
 
 
+@pytest.mark.parametrize("exponent", [0.0, 0.3])
+def test_only_a_rate_dependent_dough_is_rolled_thinner_by_a_slow_roll(exponent: float) -> None:
+    """Every roll takes the same time on the rig, so a short roll is slow: a paste with
+    flow index n > 0 resists less and lets the pin sink further; n = 0 ignores speed."""
+    material = dataclasses.replace(load_material("play_doh"), rate_exponent=exponent)
+    strips = []
+    for speed in (0.04, 0.01):
+        field = dough()
+        DoughPhysics(material).roll(
+            field, CENTRE, (CENTRE[0] + 0.03, CENTRE[1]), 0.05, speed_m_s=speed
+        )
+        xx, yy = field.xy()
+        path = (xx > CENTRE[0] + 0.005) & (xx < CENTRE[0] + 0.02) & (abs(yy - CENTRE[1]) < 0.01)
+        strips.append(float(field.h[path].mean()))
+    fast, slow = strips
+    if exponent == 0.0:
+        assert slow == fast
+    else:
+        assert slow < fast - 0.0002  # at least 0.2 mm thinner
+
+
 def test_spring_back_returns_part_of_the_lost_thickness() -> None:
     base = dataclasses.replace(load_material("play_doh"), spring_back=0.0)
     springy = dataclasses.replace(base, spring_back=0.2)

@@ -1,8 +1,8 @@
 # play_doh: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
+# Fitted: flow_stress_pa, sink_slope, bow_wave.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.038, max height RMSE 2.21 mm.
+# IoU RMSE 0.022, max height RMSE 2.01 mm.
 defaults:
   - base
   - _self_
@@ -12,13 +12,15 @@ color_bgr:
 - 51.0
 - 79.0
 - 16.0
-flow_stress_pa: 5360.0
-rolling_stress_factor: 3.737
-sink_slope: 0.1401
+flow_stress_pa: 29840.0
+rolling_stress_factor: 1.0
+sink_slope: 0.4335
+reference_speed_m_s: 0.02
+rate_exponent: 0.3
 relax_angle_deg: 80.0
 cohesion_m: 0.0
 granular: false
-bow_wave: 0.5058
+bow_wave: 0.3322
 spring_back: 0.02
 crack_thickness_m: 0.0
 stick_probability: 0.0
@@ -26,13 +28,12 @@ stick_fraction: 0.0
 fit:
   fitted:
   - flow_stress_pa
-  - rolling_stress_factor
   - sink_slope
   - bow_wave
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0383
-  max_height_rmse_mm: 2.208
+  iou_rmse: 0.0221
+  max_height_rmse_mm: 2.011
   rolls_error: null
   final_iou_error: null
-  evaluations: 30
+  evaluations: 44

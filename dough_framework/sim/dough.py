@@ -13,7 +13,10 @@ per sub-step:
    ``rolling_stress_factor`` times more (a viscoplastic dough is stiffer at the roll's
    strain rate) and the pin can sink at most ``sink_slope`` per unit of travel (the
    dough flows away at a finite rate), so it rides up over thick dough at once but
-   glides off the dough's edge instead of diving to the plate.
+   glides off the dough's edge instead of diving to the plate. The rig rolls every
+   stroke in the same time, so a short stroke is slow: with ``rate_exponent`` n > 0 the
+   rolling stress scales with ``(v / reference_speed_m_s)^n`` and the sinking limit is
+   a rate, ``sink_slope * reference_speed_m_s`` per second.
 2. Displace: every cell above the underside loses its penetration.
 3. Re-deposit: a ``bow_wave`` fraction of each lane's removed volume (lanes run along
    the motion), and all of what the rear half removed, is put on the lane's cells just
@@ -22,6 +25,8 @@ per sub-step:
    one exact Euclidean distance transform with indices), with exact scatter-adds.
    Each sub-step's deposit is smeared over 7 x 7 cells of free plate and dough
    (a conservative masked box filter): the plastic zone is wider than one cell.
+   Material deposited inside the pin's volume (above its underside) is pushed on to
+   the next free cells, a few passes per sub-step: the dough cannot occupy the pin.
 4. Relax: every fourth sub-step, one sweep of slope relaxation
    (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen. A
    granular material relaxes everywhere around the contact: the sand the pin disturbs
@@ -106,11 +111,13 @@ class DoughPhysics:
         pin_along_motion: bool = False,
         rng: np.random.Generator | None = None,
         z_ee_end: float | None = None,
+        speed_m_s: float | None = None,
     ) -> RollPhysics:
         """Sweep the pin from ``start`` to ``end`` (base-frame xy) with the end effector
         commanded at ``z_ee`` (going linearly to ``z_ee_end`` at E when given); modifies
         ``field`` in place. ``rng`` draws the sticking events of sticky materials
-        (required when ``stick_probability > 0``)."""
+        (required when ``stick_probability > 0``); ``speed_m_s`` is the roll speed
+        (default: the material's reference speed)."""
         cell, pin, mat = field.cell, self.pin, self.material
         z_cmd0 = z_ee - self.arm.contact_ee_z
         z_cmd1 = z_cmd0 if z_ee_end is None else z_ee_end - self.arm.contact_ee_z
@@ -140,6 +147,11 @@ class DoughPhysics:
         lanes -= lanes.min()
         touched = np.zeros(win.shape, dtype=bool)
         n_sub = max(1, math.ceil(length / (0.5 * cell)))
+        speed = mat.reference_speed_m_s if speed_m_s is None else max(speed_m_s, 1e-6)
+        pace = speed / mat.reference_speed_m_s
+        # a viscous dough flows away from under the pin at a rate (per second); a
+        # rate-independent material (rate_exponent 0) sinks per unit of travel
+        sink = mat.sink_slope / pace if mat.rate_exponent > 0.0 else mat.sink_slope
         press_force, press_z, max_force, displaced = sweep(
             win,
             before,
@@ -168,8 +180,8 @@ class DoughPhysics:
             (n_sub, length / n_sub, z_cmd0, z_cmd1),
             (
                 mat.flow_stress_pa,
-                mat.rolling_stress_factor,
-                mat.sink_slope,
+                mat.rolling_stress_factor * pace**mat.rate_exponent,
+                sink,
                 mat.bow_wave,
                 math.tan(math.radians(mat.relax_angle_deg)),
                 mat.cohesion_m,

@@ -58,6 +58,15 @@ class MaterialParams:
     #: While rolling, the pin sinks at most this much per unit of travel: the dough
     #: flows away at a finite rate, so a pin leaving the dough glides off its edge.
     sink_slope: float = 0.1
+    #: Roll speed (m/s) at which ``rolling_stress_factor`` and ``sink_slope`` hold (the
+    #: original rig rolls 50 mm in its fixed 2.5 s). At speed v the rolling stress is
+    #: ``rolling_stress_factor (v / v_ref)^rate_exponent`` times the flow stress (a
+    #: Herschel-Bulkley paste is stiffer when rolled faster) and, for n > 0, the pin sinks
+    #: at most ``sink_slope v_ref`` per second, i.e. ``sink_slope v_ref / v`` per unit of
+    #: travel (the dough flows away at a rate).
+    reference_speed_m_s: float = 0.02
+    #: Flow index n of the rate dependence (0: rate-independent).
+    rate_exponent: float = 0.0
     #: Slopes steeper than this angle (8-neighbour pairs) flow downhill.
     relax_angle_deg: float = 75.0
     #: Extra step height (m) the material holds regardless of the angle (cohesion).
@@ -83,6 +92,8 @@ class MaterialParams:
             ("flow_stress_pa", self.flow_stress_pa > 0, "> 0"),
             ("rolling_stress_factor", self.rolling_stress_factor >= 1, ">= 1"),
             ("sink_slope", self.sink_slope > 0, "> 0"),
+            ("reference_speed_m_s", self.reference_speed_m_s > 0, "> 0"),
+            ("rate_exponent", 0 <= self.rate_exponent <= 1, "in [0, 1]"),
             ("relax_angle_deg", 0 < self.relax_angle_deg < 90, "in (0, 90)"),
             ("cohesion_m", self.cohesion_m >= 0, ">= 0"),
             ("bow_wave", 0 <= self.bow_wave < 1, "in [0, 1)"),

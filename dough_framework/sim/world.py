@@ -20,6 +20,7 @@ from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.sim.arm import (
     MotionTiming,
+    StrokeMotion,
     Unreachable,
     WidowX250s,
     pin_pose,
@@ -182,6 +183,7 @@ class SimWorld:
             pin_along_motion=stroke.pin_along_motion,
             rng=self._rng,
             z_ee_end=stroke.end[2],
+            speed_m_s=_roll_speed(stroke, motion),
         )
         self.clock += motion.cycle_s
         self.last_force_n = result.press_force_n
@@ -191,6 +193,14 @@ class SimWorld:
             press_force_n=result.press_force_n,
             pin_bottom_z=result.pin_bottom_z,
         )
+
+
+def _roll_speed(stroke: Stroke, motion: StrokeMotion) -> float | None:
+    """Mean pin speed (m/s) of the roll from S to E (None for a zero-length roll)."""
+    length = math.hypot(stroke.end[0] - stroke.start[0], stroke.end[1] - stroke.start[1])
+    legs = zip(motion.waypoints, motion.durations_s, strict=True)
+    rolling = sum(float(t) for w, t in legs if w.label == "roll")
+    return length / rolling if length > 0.0 and rolling > 0.0 else None
 
 
 # ---------------------------------------------------------------------- run glue
