@@ -2,7 +2,7 @@
 # Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.032, max height RMSE 2.25 mm.
+# IoU RMSE 0.027, max height RMSE 2.42 mm.
 defaults:
   - base
   - _self_
@@ -15,6 +15,8 @@ color_bgr:
 flow_stress_pa: 6731.161133161554
 rolling_stress_factor: 4.196875
 sink_slope: 0.1598125
+reference_speed_m_s: 0.02
+rate_exponent: 0.0
 relax_angle_deg: 80.0
 cohesion_m: 0.0
 granular: false
@@ -31,8 +33,8 @@ fit:
   - bow_wave
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0316
-  max_height_rmse_mm: 2.246
+  iou_rmse: 0.0267
+  max_height_rmse_mm: 2.418
   rolls_error: null
   final_iou_error: null
   evaluations: 30

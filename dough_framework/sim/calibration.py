@@ -44,7 +44,7 @@ START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
 #: The fields fitted per material, their bounds, and which are searched in log space.
 FIT_FIELDS: dict[str, tuple[str, ...]] = {
     "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave"),
-    "plasticine": ("flow_stress_pa", "sink_slope", "bow_wave"),
+    "plasticine": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
     "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability", "stick_fraction"),
 }
 BOUNDS: dict[str, tuple[float, float]] = {
