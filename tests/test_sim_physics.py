@@ -133,6 +133,19 @@ def test_only_a_rate_dependent_dough_is_rolled_thinner_by_a_slow_roll(exponent: 
         assert slow < fast - 0.0002  # at least 0.2 mm thinner
 
 
+@pytest.mark.parametrize("name", ["play_doh", "plasticine"])
+def test_a_press_leaves_no_dough_inside_the_pin(name: str) -> None:
+    """What the press at S pushes aside lands where there is room, not above the pin's
+    underside (within what spring-back and the final relaxation move afterwards)."""
+    field = dough()
+    result = DoughPhysics(load_material(name)).roll(field, CENTRE, CENTRE, 0.05)
+    xx, yy = field.xy()
+    underside = result.pin_bottom_z + Pin().underside(xx - CENTRE[0], yy - CENTRE[1])
+    inside = field.h - underside
+    assert result.touched
+    assert inside[np.isfinite(inside)].max() < 0.0003
+
+
 def test_spring_back_returns_part_of_the_lost_thickness() -> None:
     base = dataclasses.replace(load_material("play_doh"), spring_back=0.0)
     springy = dataclasses.replace(base, spring_back=0.2)

@@ -2,7 +2,7 @@
 # Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.027, max height RMSE 2.42 mm.
+# IoU RMSE 0.028, max height RMSE 2.16 mm.
 defaults:
   - base
   - _self_
@@ -33,8 +33,8 @@ fit:
   - bow_wave
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0267
-  max_height_rmse_mm: 2.418
+  iou_rmse: 0.028
+  max_height_rmse_mm: 2.164
   rolls_error: null
   final_iou_error: null
   evaluations: 30

@@ -2,7 +2,7 @@
 # Fitted: flow_stress_pa, sink_slope, bow_wave.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.022, max height RMSE 2.01 mm.
+# IoU RMSE 0.024, max height RMSE 1.95 mm.
 defaults:
   - base
   - _self_
@@ -32,8 +32,8 @@ fit:
   - bow_wave
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0221
-  max_height_rmse_mm: 2.011
+  iou_rmse: 0.0236
+  max_height_rmse_mm: 1.955
   rolls_error: null
   final_iou_error: null
   evaluations: 44

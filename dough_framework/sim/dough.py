@@ -25,8 +25,9 @@ per sub-step:
    one exact Euclidean distance transform with indices), with exact scatter-adds.
    Each sub-step's deposit is smeared over 7 x 7 cells of free plate and dough
    (a conservative masked box filter): the plastic zone is wider than one cell.
-   Material deposited inside the pin's volume (above its underside) is pushed on to
-   the next free cells, a few passes per sub-step: the dough cannot occupy the pin.
+   Material deposited inside the pin's volume (above its underside) at the press at S
+   and the last sub-step is pushed on to the nearest cells with room (in between, the
+   next sub-step displaces it anyway): the dough cannot occupy the pin.
 4. Relax: every fourth sub-step, one sweep of slope relaxation
    (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen. A
    granular material relaxes everywhere around the contact: the sand the pin disturbs

@@ -160,9 +160,7 @@ def _deposit(
     """Put the removed volume ``e`` back (the rule is described in
     :meth:`dough_framework.sim.dough.DoughPhysics.roll`): per lane (lanes run along the
     motion) the bow wave goes onto the lane's free cells just ahead of the contact line,
-    the rest onto the nearest free cell; everything is then smeared over free cells.
-    With ``bow_wave`` 0 (material pushed out of the pin's volume) everything goes to the
-    nearest free cell."""
+    the rest onto the nearest free cell; everything is then smeared over free cells."""
     ny, nx = hs.shape
     blocked = contact | rear
     if blocked.all():  # no free cell beside the pin in this box: any non-contact cell
@@ -181,7 +179,7 @@ def _deposit(
         for j in range(nx):
             if contact[i, j]:
                 ahead = 0.0
-                if lane_cells[lanes[i, j]] > 0 and bow_wave > 0.0:
+                if lane_cells[lanes[i, j]] > 0:
                     ahead = e[i, j] * (1.0 if rear[i, j] else bow_wave)
                     lane_volume[lanes[i, j]] += ahead
                 add[to_row[i, j], to_col[i, j]] += e[i, j] - ahead
@@ -194,34 +192,40 @@ def _deposit(
 
 @njit(cache=True)
 def _exclude_pin(
-    hc: FloatArray,
-    gc: FloatArray,
-    z: float,
-    contact: BoolArray,
-    rear: BoolArray,
-    s_u: FloatArray,
-    lanes: IntArray,
-    n_lanes: int,
+    hc: FloatArray, gc: FloatArray, z: float, contact: BoolArray, rear: BoolArray
 ) -> None:
     """Material that a deposit left inside the pin's volume (above its underside at
-    pin-bottom height ``z``) is pushed on to the nearest free cells, a few passes."""
+    pin-bottom height ``z``) is pushed on to the nearest cell with room (not in contact,
+    not ``rear``, not under the pin without a gap), smeared over such cells; a few
+    passes, for what the smearing puts where it does not fit."""
     by, bx = hc.shape
     for _ in range(EXCLUDE_PASSES):
         inside = np.zeros((by, bx))
-        over = contact.copy()
+        blocked = contact | rear
         moved = False
         for i in range(by):
             for j in range(bx):
-                if not contact[i, j]:
-                    excess = hc[i, j] - (z + gc[i, j])
-                    if excess > EXCLUDE_TOL:
-                        inside[i, j] = excess
-                        hc[i, j] -= excess
-                        over[i, j] = True
-                        moved = True
+                if contact[i, j]:
+                    continue
+                room = z + gc[i, j] - hc[i, j]  # inf beyond the pin's footprint
+                if room < -EXCLUDE_TOL:
+                    inside[i, j] = -room
+                    hc[i, j] += room
+                    blocked[i, j] = True
+                    moved = True
+                elif room <= EXCLUDE_TOL:
+                    blocked[i, j] = True
         if not moved:
             return
-        _deposit(hc, inside, over, rear, s_u, lanes, n_lanes, 0.0)
+        if blocked.all():  # nowhere with room in this box: any non-contact cell
+            blocked = contact.copy()
+        to_row, to_col = nearest_free(blocked)
+        add = np.zeros((by, bx))
+        for i in range(by):
+            for j in range(bx):
+                if inside[i, j] > 0.0:
+                    add[to_row[i, j], to_col[i, j]] += inside[i, j]
+        spread_into(hc, add, ~blocked)
 
 
 @njit(cache=True)
@@ -333,9 +337,9 @@ def sweep(
                 if k > 0:  # rolling: the strip behind and the plate beyond the pin's ends
                     beyond = abs(s_a0[wi + i, wj + j] - t * ua) >= half_length
                     rear[i, j] = (s_u[i, j] < 0.0 and np.isfinite(gc[i, j])) or beyond
-        box_lanes = lanes[wi : wi + by, wj : wj + bx]
-        _deposit(hc, e, cc, rear, s_u, box_lanes, n_lanes, bow_wave)
-        _exclude_pin(hc, gc, z, cc, rear, s_u, box_lanes, n_lanes)
+        _deposit(hc, e, cc, rear, s_u, lanes[wi : wi + by, wj : wj + bx], n_lanes, bow_wave)
+        if k == 0 or k == n_sub:  # in between, the next sub-step displaces it anyway
+            _exclude_pin(hc, gc, z, cc, rear)
         # the material the pin moved settles (granular: all it disturbed); the rest stays
         if k % RELAX_EVERY == 0:
             still = cc if granular else cc | (hc == before[wi : wi + by, wj : wj + bx])
