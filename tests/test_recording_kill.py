@@ -20,7 +20,9 @@ SMALL = ["+resolution=qvga"]  # conf/resolution/qvga.yaml
 
 
 def start_run(folder: Path) -> subprocess.Popen[bytes]:
-    overrides = ["observers=[recorder]", "max_rolls=40", f"hydra.run.dir={folder}", *SMALL]
+    # far more rolls than the test waits for, so that the signal always lands mid-run
+    long = ["max_rolls=1000", "t_max=100000.0"]
+    overrides = ["observers=[recorder]", *long, f"hydra.run.dir={folder}", *SMALL]
     code = f"from dough_framework.app import main; main({overrides!r})"
     return subprocess.Popen([sys.executable, "-W", "ignore", "-c", code])
 
