@@ -125,7 +125,7 @@ def _clip_negative(h: FloatArray, r0: int, r1: int, c0: int, c1: int) -> None:
                 h[i, j] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def relax_sweeps(
     h: FloatArray,
     cell: float,
@@ -177,7 +177,7 @@ def relax_sweeps(
     return max_sweeps
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def settle_sweeps(
     h: FloatArray,
     cell: float,

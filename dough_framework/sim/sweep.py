@@ -43,7 +43,7 @@ EXCLUDE_PASSES = 4
 EXCLUDE_TOL = 1e-6
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def spread_into(out: FloatArray, amount: FloatArray, free: BoolArray) -> None:
     """Add ``amount`` to ``out``, each cell's amount smeared evenly over the ``free``
     cells of the ``SPREAD`` x ``SPREAD`` box around it (so the sum is conserved; an
@@ -70,7 +70,7 @@ def spread_into(out: FloatArray, amount: FloatArray, free: BoolArray) -> None:
                         out[a, b] += share
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def nearest_free(blocked: BoolArray) -> tuple[IntArray, IntArray]:
     """Row and column of the nearest (Euclidean) cell that is not ``blocked``, for every
     cell (a free cell is its own nearest; with no free cell at all, every cell is).
@@ -228,7 +228,7 @@ def _exclude_pin(
         spread_into(hc, add, ~blocked)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sweep(
     win: FloatArray,
     before: FloatArray,
