@@ -23,8 +23,8 @@ per sub-step:
    ahead of the contact line; the rest goes to the nearest cell that is free (not in
    contact and, while rolling, neither under the rear half nor beyond the pin's ends:
    one exact Euclidean distance transform with indices), with exact scatter-adds.
-   Each sub-step's deposit is smeared over 7 x 7 cells of free plate and dough
-   (a conservative masked box filter): the plastic zone is wider than one cell.
+   Each deposit is smeared evenly over the free cells (plate or dough) of the 7 x 7
+   box around it: the plastic zone is wider than one cell.
    Material deposited inside the pin's volume (above its underside) at the press at S
    and the last sub-step is pushed on to the nearest cells with room (in between, the
    next sub-step displaces it anyway): the dough cannot occupy the pin.
