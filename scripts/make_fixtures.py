@@ -55,7 +55,7 @@ FIXTURES: dict[str, list[str]] = {
         "end_point=target",
         "shrink=side",
         "target=t3_5",
-        "sensor.dough.center_m=[0.156,0.006]",
+        "sensor.dough.center_m=[0.146,0.006]",
     ],
     "play_doh_dcd_current_disabled": [
         "material=play_doh",

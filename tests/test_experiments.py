@@ -26,7 +26,9 @@ from dough_framework.plugin_manager import build_plugin_manager
 from dough_framework.report.runs import FACTORS, Condition
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-GRID_SIZES = {"A": 27, "B": 18, "C": 6, "D": 9, "E": 9, "F": 9}
+GRID_SIZES = {"A": 27, "B": 18, "C": 6, "D": 90, "E": 9, "F": 9}
+#: Seeds per condition: the paper's N = 3; D counts only runs where a shrink fired.
+SEEDS = {"D": 30}
 Compose = Callable[[list[str]], DictConfig]
 
 
@@ -83,11 +85,11 @@ def test_experiment_grid(composer: Compose, name: str) -> None:
     conditions = set()
     for job in jobs:
         values = _values(job)
-        assert values.pop("seed") in {"0", "1", "2"}
+        assert int(values.pop("seed")) in range(SEEDS.get(name, 3))
         cond = Condition(**{f: values.get(f, fixed[f]) for f in FACTORS})
         assert experiment.matches(cond), (name, cond)  # the report puts the job in its experiment
         conditions.add(cond)
-    assert len(conditions) == GRID_SIZES[name] // 3
+    assert len(conditions) == GRID_SIZES[name] // SEEDS.get(name, 3)
     # the last job composed as the sweeper would: its choices reach the run config
     values = _values(jobs[-1])
     job_cfg = composer(jobs[-1])

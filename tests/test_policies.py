@@ -366,7 +366,10 @@ def test_shrink_pushes_the_farthest_point_back_inside(
     assert s.start[2] == s.end[2] == press(0.0)
     assert s.yaw == pytest.approx(ang - math.pi, abs=1e-3)
     assert np.asarray(s.start[:2]) == pytest.approx(f + offset * u_out, abs=1e-9)
-    assert np.asarray(s.end[:2]) == pytest.approx(e, abs=1e-12)
+    # the pin centre runs the pushing surface's path F -> E, offset behind it
+    assert np.asarray(s.end[:2]) == pytest.approx(
+        e - offset * (e - f) / np.hypot(*(e - f)), abs=1e-9
+    )
 
 
 # ------------------------------------------------------------------ determinism

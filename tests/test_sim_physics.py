@@ -11,7 +11,7 @@ import pytest
 from scipy.ndimage import distance_transform_edt
 
 from dough_framework.errors import ConfigError
-from dough_framework.sim.dough import DoughPhysics
+from dough_framework.sim.dough import DoughPhysics, RollPhysics
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
@@ -19,6 +19,7 @@ from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring, balance, dough_force
 from dough_framework.sim.relax import max_excess, relax, settle
 from dough_framework.sim.sweep import nearest_free, spread_into
+from dough_framework.types import FloatArray
 
 CENTRE = (0.172, 0.006)
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
@@ -144,6 +145,61 @@ def test_a_press_leaves_no_dough_inside_the_pin(name: str) -> None:
     inside = field.h - underside
     assert result.touched
     assert inside[np.isfinite(inside)].max() < 0.0003
+
+
+def spilled_disc() -> tuple[HeightField, FloatArray, float]:
+    """A 6 mm layer filling a 44.5 mm circle (T3.5) but for a lobe 25 mm wide that
+    reaches 8 mm past it along +x; returns the field, each cell's distance from the
+    circle's centre and how far the lobe reaches past the outline."""
+    n, cell = 200, 0.001
+    xx, yy = np.meshgrid(np.arange(n) * cell, np.arange(n) * cell)
+    r = np.hypot(xx - 0.1, yy - 0.1)
+    lobe = np.hypot(xx - 0.14, yy - 0.1) < 0.0125
+    field = HeightField(np.where((r < 0.042) | lobe, 0.006, 0.0), cell, (0.0, 0.0))
+    return field, r, float(r[field.h > 0].max()) - 0.0445
+
+
+def outside_area_cm2(field: HeightField, r: FloatArray) -> float:
+    """Plate area (cm^2) outside the circle covered thicker than the camera's opaque
+    layer (0.5 mm)."""
+    return float(np.count_nonzero((field.h > 0.0005) & (r > 0.0445))) * field.cell**2 * 1e4
+
+
+def push_back(field: HeightField, reach: float, side: bool, name: str) -> RollPhysics:
+    """A shrink push on the plate as the shrink plugins plan it: the pushing surface
+    from the lobe's tip to 4 mm inside the outline, the pin centre behind it."""
+    offset = 0.0295 if side else 0.010
+    tip = 0.1 + 0.0445 + reach
+    start = (tip + offset, 0.1)
+    end = (tip - (reach + 0.004) + offset, 0.1)
+    physics = DoughPhysics(load_material(name))
+    return physics.roll(field, start, end, 0.06, side, rng=np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("name", ["play_doh", "plasticine"])
+def test_a_side_push_bulldozes_a_cohesive_spill_back(name: str) -> None:
+    """The end face meets the dough edge-on: it does not ride up, it pushes the lobe
+    (the whole layer, dragged along below the face) back inside."""
+    field, r, reach = spilled_disc()
+    before, volume = outside_area_cm2(field, r), field.volume()
+    result = push_back(field, reach, side=True, name=name)
+    assert result.displaced_m3 > 3e-6  # about the lobe outside and the strip it crossed
+    assert outside_area_cm2(field, r) < 0.25 * before
+    assert field.volume() == pytest.approx(volume, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", MATERIALS)
+def test_a_forward_push_rides_over_what_a_side_push_moves(name: str) -> None:
+    """The pin's round side is a ramp: pushed on the plate it rolls up onto the dough
+    and moves far less than the flat end face does (the paper's Forward- vs
+    Side-Shrink)."""
+    moved = {}
+    for side in (False, True):
+        field, r, reach = spilled_disc()
+        result = push_back(field, reach, side=side, name=name)
+        moved[side] = result.displaced_m3
+        assert np.all(np.isfinite(field.h)) and field.h.min() >= 0.0
+    assert moved[True] > 3.0 * moved[False]
 
 
 def test_spring_back_returns_part_of_the_lost_thickness() -> None:

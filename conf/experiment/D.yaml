@@ -2,7 +2,9 @@
 # Experiment D, shrink: disabled / Forward-Shrink / Side-Shrink on the smallest target
 # T3.5; Play-Doh, Highest-Point, end point Target; N = 3, T_max = 300 s. As in the paper,
 # the report counts a shrink-enabled run only if a shrink action was executed in it.
-#   dough run experiment=D      (9 runs)
+# The simulated dough gets more than 4 mm past T3.5 in about one run in five (6 of
+# seeds 0-29), so D sweeps 30 seeds per setting to count a few shrink runs, not 3.
+#   dough run experiment=D      (90 runs, about 2 min on 2 cores)
 defaults:
   - /hydra/paper_sweep
   - override /target: t3_5
@@ -16,4 +18,4 @@ hydra:
   sweeper:
     params:
       shrink: disabled,forward,side
-      seed: 0,1,2
+      seed: range(0,30)

@@ -28,6 +28,10 @@ per sub-step:
    Material deposited inside the pin's volume (above its underside) at the press at S
    and the last sub-step is pushed on to the nearest cells with room (in between, the
    next sub-step displaces it anyway): the dough cannot occupy the pin.
+   Pushing along the axis (Side-Shrink), the leading end face meets the dough
+   edge-on: the cells its rim sweeps push back horizontally (no part in the vertical
+   balance), everything they lose goes ahead of the face (a cohesive dough's whole
+   column: the part below the face is dragged along), and nothing lands under the pin.
 4. Relax: every fourth sub-step, one sweep of slope relaxation
    (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen. A
    granular material relaxes everywhere around the contact: the sand the pin disturbs

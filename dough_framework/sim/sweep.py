@@ -151,7 +151,8 @@ def _deposit(
     hs: FloatArray,
     e: FloatArray,
     contact: BoolArray,
-    rear: BoolArray,
+    keep_out: BoolArray,
+    pushed: BoolArray,
     s_u: FloatArray,
     lanes: IntArray,
     n_lanes: int,
@@ -159,10 +160,12 @@ def _deposit(
 ) -> None:
     """Put the removed volume ``e`` back (the rule is described in
     :meth:`dough_framework.sim.dough.DoughPhysics.roll`): per lane (lanes run along the
-    motion) the bow wave goes onto the lane's free cells just ahead of the contact line,
-    the rest onto the nearest free cell; everything is then smeared over free cells."""
+    motion) the bow wave (all of a ``pushed`` cell's volume) goes onto the lane's free
+    cells just ahead of the contact line, the rest onto the nearest free cell;
+    everything is then smeared over free cells. Nothing lands on contact or
+    ``keep_out`` cells."""
     ny, nx = hs.shape
-    blocked = contact | rear
+    blocked = contact | keep_out
     if blocked.all():  # no free cell beside the pin in this box: any non-contact cell
         blocked = contact
     front = np.zeros((ny, nx), dtype=np.bool_)
@@ -180,7 +183,7 @@ def _deposit(
             if contact[i, j]:
                 ahead = 0.0
                 if lane_cells[lanes[i, j]] > 0:
-                    ahead = e[i, j] * (1.0 if rear[i, j] else bow_wave)
+                    ahead = e[i, j] * (1.0 if pushed[i, j] else bow_wave)
                     lane_volume[lanes[i, j]] += ahead
                 add[to_row[i, j], to_col[i, j]] += e[i, j] - ahead
     for i in range(ny):
@@ -192,16 +195,16 @@ def _deposit(
 
 @njit(cache=True)
 def _exclude_pin(
-    hc: FloatArray, gc: FloatArray, z: float, contact: BoolArray, rear: BoolArray
+    hc: FloatArray, gc: FloatArray, z: float, contact: BoolArray, keep_out: BoolArray
 ) -> None:
     """Material that a deposit left inside the pin's volume (above its underside at
     pin-bottom height ``z``) is pushed on to the nearest cell with room (not in contact,
-    not ``rear``, not under the pin without a gap), smeared over such cells; a few
+    not ``keep_out``, not under the pin without a gap), smeared over such cells; a few
     passes, for what the smearing puts where it does not fit."""
     by, bx = hc.shape
     for _ in range(EXCLUDE_PASSES):
         inside = np.zeros((by, bx))
-        blocked = contact | rear
+        blocked = contact | keep_out
         moved = False
         for i in range(by):
             for j in range(bx):
@@ -291,16 +294,31 @@ def sweep(
             continue
         my, mx = hs.shape
         g = np.empty((my, mx))
+        # pushing along the axis (k > 0), the leading end face meets the dough edge-on:
+        # the cells it sweeps (its rounded rim and one sub-step) push back horizontally,
+        # so they take no part in the vertical balance and are bulldozed ahead, a
+        # cohesive dough's whole column (the part below the face is dragged along), a
+        # granular one's only what the pin's volume takes
+        face = np.zeros((my, mx), dtype=np.bool_)
+        face_from = half_length - end_radius - step
         for i in range(my):
             for j in range(mx):
                 if along_motion:
-                    moving = along_rise(s_a0[i0 + i, j0 + j] - t * ua, half_length, end_radius)
+                    q = s_a0[i0 + i, j0 + j] - t * ua
+                    moving = along_rise(q, half_length, end_radius)
+                    face[i, j] = k > 0 and q > face_from
                 else:
                     moving = across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
                 g[i, j] = fixed[i0 + i, j0 + j] + moving
+        face &= np.isfinite(g)
+        depth = hs - g
+        for i in range(my):
+            for j in range(mx):
+                if face[i, j]:
+                    depth[i, j] = -np.inf
         stress = flow_stress * (1.0 if k == 0 else rolling_factor)
         z, force = balance_depths(
-            (hs - g).ravel(), z_cmd, stiffness, cap, stress, cell_area, radius, floor, PRESS_TOL
+            depth.ravel(), z_cmd, stiffness, cap, stress, cell_area, radius, floor, PRESS_TOL
         )
         z_prev = z
         if k == 0:
@@ -326,20 +344,33 @@ def sweep(
         by, bx = hc.shape
         e = np.zeros((by, bx))
         s_u = np.empty((by, bx))
-        rear = np.zeros((by, bx), dtype=np.bool_)
+        keep_out = np.zeros((by, bx), dtype=np.bool_)
+        pushed = np.zeros((by, bx), dtype=np.bool_)
         for i in range(by):
             for j in range(bx):
                 if cc[i, j]:
                     e[i, j] = hc[i, j] - (z + gc[i, j])
+                    if face[a0 + i, b0 + j] and not granular:
+                        e[i, j] = hc[i, j]  # a cohesive column goes with its top
                     hc[i, j] -= e[i, j]
                     displaced += e[i, j] * cell_area
                 s_u[i, j] = s_u0[wi + i, wj + j] - t
-                if k > 0:  # rolling: the strip behind and the plate beyond the pin's ends
+                if k == 0:
+                    continue
+                under = np.isfinite(gc[i, j])
+                # the strip behind the contact goes ahead; while rolling nothing lands
+                # there or beyond the pin's ends, while pushing nothing under the pin
+                pushed[i, j] = (s_u[i, j] < 0.0 and under) or face[a0 + i, b0 + j]
+                if along_motion:
+                    keep_out[i, j] = under
+                else:
                     beyond = abs(s_a0[wi + i, wj + j] - t * ua) >= half_length
-                    rear[i, j] = (s_u[i, j] < 0.0 and np.isfinite(gc[i, j])) or beyond
-        _deposit(hc, e, cc, rear, s_u, lanes[wi : wi + by, wj : wj + bx], n_lanes, bow_wave)
+                    keep_out[i, j] = (s_u[i, j] < 0.0 and under) or beyond
+        _deposit(
+            hc, e, cc, keep_out, pushed, s_u, lanes[wi : wi + by, wj : wj + bx], n_lanes, bow_wave
+        )
         if k == 0 or k == n_sub:  # in between, the next sub-step displaces it anyway
-            _exclude_pin(hc, gc, z, cc, rear)
+            _exclude_pin(hc, gc, z, cc, keep_out)
         # the material the pin moved settles (granular: all it disturbed); the rest stays
         if k % RELAX_EVERY == 0:
             still = cc if granular else cc | (hc == before[wi : wi + by, wj : wj + bx])

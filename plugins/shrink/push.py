@@ -1,10 +1,12 @@
 """Shrink actions: push dough that lies outside the target back toward its centre.
 
 When some dough outline vertex lies more than ``tolerance_m`` outside the target
-outline, the farthest such vertex F is pushed toward the target centre C: the pin
-starts ``pin_offset_m`` behind F (away from C) and ends ``end_inset_m`` inside the
-target outline on the line F -> C, on the plate (end-effector z = ``press(0.0)``).
-The plan's policy points are F and that end point at z = 0.
+outline, the farthest such vertex F is pushed toward the target centre C, on the plate
+(end-effector z = ``press(0.0)``): the pin's pushing surface goes from F to the point
+``end_inset_m`` inside the target outline on the line F -> C, so the pin centre runs
+the same way ``pin_offset_m`` behind it (Forward-Shrink: the cylinder's leading side;
+Side-Shrink: its end face). The plan's policy points are F and that end point at
+z = 0.
 """
 
 from __future__ import annotations
@@ -29,9 +31,9 @@ ShrinkPolicy = Callable[[Observation, Target, Callable[[float], float]], Plan | 
 class ShrinkParams(Params):
     """``tolerance_m``: how far (m) outside the target the dough may reach before a
     shrink fires (original: 4 px, about 4 mm, the printed outline's width);
-    ``end_inset_m``: the pin centre stops this far inside the outline (original: 4 px);
-    ``pin_offset_m``: the pin centre starts this far behind the farthest outside point
-    (Forward-Shrink: 10 mm; Side-Shrink: 29.5 mm, half the pin length)."""
+    ``end_inset_m``: the push ends this far inside the outline (original: 4 px);
+    ``pin_offset_m``: the pin centre runs this far behind the pushing surface
+    (Forward-Shrink: 10 mm; Side-Shrink: 29.5 mm, the end face 1 mm ahead of F)."""
 
     name: str = "forward"
     tolerance_m: float = 0.004
@@ -88,13 +90,15 @@ def make_push(
             enter = ray_polygon_distance(f, u, target.outline, "first")
             if enter is None:
                 return None  # the centre is not behind the outline seen from F
+            # the pin's pushing surface travels from F to the end point; the end
+            # effector (the pin centre) follows it ``pin_offset_m`` behind
             e = f + (enter + params.end_inset_m) * u
-            s = f - params.pin_offset_m * u
+            back = params.pin_offset_m * u
             z = press(0.0)
             stroke = Stroke(
                 kind=kind,
-                start=(float(s[0]), float(s[1]), z),
-                end=(float(e[0]), float(e[1]), z),
+                start=(float(f[0] - back[0]), float(f[1] - back[1]), z),
+                end=(float(e[0] - back[0]), float(e[1] - back[1]), z),
                 yaw=math.atan2(float(u[1]), float(u[0])),
                 pin_along_motion=pin_along_motion,
             )
