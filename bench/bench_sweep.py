@@ -4,7 +4,7 @@ Run: ``.venv/bin/python bench/bench_sweep.py [--experiments A C D E] [--workers 
 [--scaling C] [--out DIR] [-- extra overrides]``.
 
 The grid is ``dough run experiment=X`` for each experiment (a joblib sweep each; B is
-A without kinetic sand and needs no runs of its own: the report reuses A's), 51 runs
+A without kinetic sand and needs no runs of its own: the report reuses A's), 132 runs
 of 300 s simulated. ``--scaling X`` then runs experiment X once per worker count of
 ``--scaling-workers`` (default 1 2) and prints the speed-up. CPU load of other
 processes skews the numbers: the load average before and after is printed with them.
