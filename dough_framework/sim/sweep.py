@@ -306,7 +306,7 @@ def sweep(
                 if along_motion:
                     q = s_a0[i0 + i, j0 + j] - t * ua
                     moving = along_rise(q, half_length, end_radius)
-                    face[i, j] = k > 0 and q > face_from
+                    face[i, j] = k > 0 and step > 0.0 and q > face_from
                 else:
                     moving = across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
                 g[i, j] = fixed[i0 + i, j0 + j] + moving
