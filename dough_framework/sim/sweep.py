@@ -310,12 +310,13 @@ def sweep(
                 else:
                     moving = across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
                 g[i, j] = fixed[i0 + i, j0 + j] + moving
-        face &= np.isfinite(g)
         depth = hs - g
-        for i in range(my):
-            for j in range(mx):
-                if face[i, j]:
-                    depth[i, j] = -np.inf
+        if along_motion:
+            face &= np.isfinite(g)
+            for i in range(my):
+                for j in range(mx):
+                    if face[i, j]:
+                        depth[i, j] = -np.inf
         stress = flow_stress * (1.0 if k == 0 else rolling_factor)
         z, force = balance_depths(
             depth.ravel(), z_cmd, stiffness, cap, stress, cell_area, radius, floor, PRESS_TOL
