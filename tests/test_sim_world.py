@@ -156,3 +156,49 @@ def test_the_moulded_start_looks_like_the_real_logs(pm: DoughPluginManager, tmp_
         m = _episode(pm, tmp_path, seed, 0)[0]
         assert 0.28 <= m.iou <= 0.34
         assert 0.015 <= m.max_height <= 0.023
+
+
+def test_positioning_errors_move_where_the_pin_lands_and_nothing_else() -> None:
+    """With a calibration error the dough is rolled where the commanded stroke plus the
+    run's offset is; the frames before the stroke, the offset for a seed and the
+    error-free default all stay as they were."""
+    stroke = roll(CENTRE, (CENTRE[0] + 0.04, CENTRE[1]))
+    off = world(3)
+    off.attach_arm(ArmParams(calibration_error_m=0.003))
+    ideal = world(3)
+    first = off.capture(), ideal.capture()
+    np.testing.assert_array_equal(first[0].color, first[1].color)
+    offset = off.calibration_offset_m
+    assert 0.0 < float(np.hypot(*offset)) < 0.015
+    again = world(3)
+    again.attach_arm(ArmParams(calibration_error_m=0.003))
+    again.capture()
+    np.testing.assert_array_equal(again.calibration_offset_m, offset)
+    assert off.execute(stroke).ok
+    dx, dy = (float(v) for v in offset)
+    shifted = roll((CENTRE[0] + dx, CENTRE[1] + dy), (CENTRE[0] + 0.04 + dx, CENTRE[1] + dy))
+    assert ideal.execute(shifted).ok
+    np.testing.assert_array_equal(off.field.h, ideal.field.h)
+    unshifted = world(3)
+    assert unshifted.execute(stroke).ok
+    assert not np.array_equal(off.field.h, unshifted.field.h)
+
+
+def test_repeatability_jitters_every_stroke_from_its_own_stream() -> None:
+    stroke = roll(CENTRE, (CENTRE[0] + 0.04, CENTRE[1]))
+    fields = []
+    for rep in (0.0, 0.001, 0.001):
+        w = world(5)
+        w.attach_arm(ArmParams(repeatability_m=rep))
+        assert w.execute(stroke).ok and w.execute(stroke).ok
+        fields.append(w.field.h.copy())
+    assert not np.array_equal(fields[0], fields[1])
+    np.testing.assert_array_equal(fields[1], fields[2])
+
+
+@pytest.mark.parametrize("name", ["calibration_error_m", "repeatability_m"])
+def test_a_negative_positioning_error_is_refused(name: str) -> None:
+    w = world()
+    w.attach_arm(ArmParams(**{name: -0.001}))
+    with pytest.raises(ConfigError, match=name):
+        w.capture()

@@ -55,7 +55,15 @@ class SceneParams:
 
 @dataclass
 class ArmParams:
-    """What the actuator side owns: the arm's vertical compliance, the pin, the timing."""
+    """What the actuator side owns: the arm's vertical compliance, the pin, the timing,
+    and how far the pin lands from where it was sent.
+
+    ``calibration_error_m``: 1-sigma (per axis) of the camera-to-arm calibration error,
+    one xy offset per run between the commanded points and where the pin meets the
+    plate; ``repeatability_m``: 1-sigma (per axis) of a fresh xy error at S and at E of
+    every stroke. Both default to 0, the ideal rig the presets were fitted on; the real
+    one had both (docs/SIMULATOR.md, "Positioning errors").
+    """
 
     stiffness_n_per_m: float = ArmSpring.stiffness_n_per_m
     force_cap_n: float = ArmSpring.force_cap_n
@@ -64,6 +72,8 @@ class ArmParams:
     pin_length_m: float = Pin.length
     pin_end_radius_m: float = Pin.end_radius
     timing: MotionTiming = field(default_factory=MotionTiming)
+    calibration_error_m: float = 0.0
+    repeatability_m: float = 0.0
 
 
 def _dataclass_from(kind: type, values: Any, what: str) -> Any:
@@ -88,11 +98,15 @@ class SimWorld:
         printed_outline: FloatArray | None,
         rng: np.random.Generator,
         camera_rng: np.random.Generator,
+        arm_rng: np.random.Generator | None = None,
     ) -> None:
         self.material = material
         self.printed_outline = printed_outline
         self._rng = rng
         self._camera_rng = camera_rng
+        # the positioning errors' own stream (spawned when not given), so that turning
+        # them on changes no other draw
+        self._arm_rng = arm_rng if arm_rng is not None else rng.spawn(1)[0]
         self.scene: SceneParams | None = None
         self.arm_params: ArmParams | None = None
         self._built = False
@@ -134,6 +148,11 @@ class SimWorld:
         self._albedo = (b, g, r)
         self.robot = WidowX250s()
         self.timing = arm.timing
+        for name in ("calibration_error_m", "repeatability_m"):
+            if not getattr(arm, name) >= 0.0:
+                raise ConfigError(f"actuator.{name} must be >= 0 m, got {getattr(arm, name)}")
+        self._repeatability = arm.repeatability_m
+        self.calibration_offset_m = self._arm_rng.normal(0.0, arm.calibration_error_m, 2)
         self._parked = (
             pin_pose(ready_pose(arm.timing), pin.radius, pin.length, spring.contact_ee_z)
             if scene.show_pin
@@ -175,10 +194,11 @@ class SimWorld:
             return RollResult(ok=False, duration_s=0.0, reason=str(exc))
         if not all(math.isfinite(v) for v in (*stroke.start, *stroke.end)):
             return RollResult(ok=False, duration_s=0.0, reason="stroke has non-finite points")
+        start, end = self._landing(stroke)
         result = self.physics.roll(
             self.field,
-            (stroke.start[0], stroke.start[1]),
-            (stroke.end[0], stroke.end[1]),
+            start,
+            end,
             stroke.start[2],
             pin_along_motion=stroke.pin_along_motion,
             rng=self._rng,
@@ -193,6 +213,15 @@ class SimWorld:
             press_force_n=result.press_force_n,
             pin_bottom_z=result.pin_bottom_z,
         )
+
+    def _landing(self, stroke: Stroke) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Where the pin meets the plate at S and E: the commanded xy plus the run's
+        calibration offset and each point's repeatability error."""
+        points = np.array([stroke.start[:2], stroke.end[:2]]) + self.calibration_offset_m
+        if self._repeatability > 0.0:
+            points += self._arm_rng.normal(0.0, self._repeatability, (2, 2))
+        (sx, sy), (ex, ey) = points.tolist()
+        return (sx, sy), (ex, ey)
 
 
 def _roll_speed(stroke: Stroke, motion: StrokeMotion) -> float | None:
@@ -231,7 +260,11 @@ def shared_world(ctx: RunContext) -> SimWorld:
 
     def make() -> SimWorld:
         return SimWorld(
-            material_for(ctx), printed_outline_for(ctx), ctx.rng("sim_world"), ctx.rng("sim_camera")
+            material_for(ctx),
+            printed_outline_for(ctx),
+            ctx.rng("sim_world"),
+            ctx.rng("sim_camera"),
+            ctx.rng("sim_arm"),
         )
 
     return ctx.shared("sim_world", make)
