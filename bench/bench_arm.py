@@ -21,7 +21,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from dough_framework.sim.arm import (  # noqa: E402
+from dough_framework.robot.arm import (  # noqa: E402
     MotionTiming,
     Unreachable,
     WidowX250s,

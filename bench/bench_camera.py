@@ -24,7 +24,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from dough_framework.geometry import circle_polygon  # noqa: E402
-from dough_framework.sim.arm import MotionTiming, pin_pose, ready_pose  # noqa: E402
+from dough_framework.robot.arm import MotionTiming, pin_pose, ready_pose  # noqa: E402
 from dough_framework.sim.camera import CameraParams, SimCamera  # noqa: E402
 from dough_framework.sim.heightfield import HeightField  # noqa: E402
 

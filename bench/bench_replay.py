@@ -28,7 +28,7 @@ from dough_framework.app import compose_config
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.mcap_file import read_recording
-from dough_framework.recording.replay import check_replay
+from dough_framework.workflows.replay import check_replay
 
 #: Observation hooks: with only the recorder observing, their time is the recorder's.
 OBSERVER_HOOKS = {

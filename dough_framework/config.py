@@ -9,15 +9,6 @@ from typing import Any
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
 
-#: Where the original rig's printed target lay on the plate (base frame, metres; the
-#: reference README): the default centre of the sheet, the moulded dough and the camera.
-TARGET_CENTER_M: tuple[float, float] = (0.172, 0.006)
-
-
-def target_center() -> list[float]:
-    """:data:`TARGET_CENTER_M` as a fresh list (a dataclass field default)."""
-    return list(TARGET_CENTER_M)
-
 
 @dataclass
 class StopParams:

@@ -20,10 +20,10 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import DictConfig, OmegaConf
 
 from dough_framework.app import search_path_overrides, store_configs
+from dough_framework.experiments.conditions import FACTORS, Condition
 from dough_framework.experiments.definitions import EXPERIMENTS, synthetic_deformation
 from dough_framework.experiments.sweep_progress import sweep_grid_size
 from dough_framework.plugin_manager import build_plugin_manager
-from dough_framework.report.runs import FACTORS, Condition
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 GRID_SIZES = {"A": 27, "B": 18, "C": 6, "D": 90, "E": 9, "F": 9}

@@ -14,8 +14,9 @@ from dough_framework.commands import replay as replay_command
 from dough_framework.errors import RecordingError
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.mcap_file import RecordingWarning, Topic, read_recording
-from dough_framework.recording.replay import ReplaySession, check_replay, replay_config
+from dough_framework.recording.replay_session import ReplaySession
 from dough_framework.types import Stroke
+from dough_framework.workflows.replay import check_replay, replay_config
 
 FIXTURE = (
     Path(__file__).resolve().parents[1] / "recordings/play_doh_highest_point_target_disabled.mcap"

@@ -11,7 +11,7 @@ import pytest
 
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.mcap_file import read_recording
-from dough_framework.recording.replay import check_replay
+from dough_framework.workflows.replay import check_replay
 
 RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
 FIXTURES = sorted(RECORDINGS.glob("*.mcap"))

@@ -18,7 +18,7 @@ from dough_framework.perception.pipeline import Perception
 from dough_framework.planning import Planner, PressParams
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.mcap_file import Recording, read_recording
-from dough_framework.recording.original import import_original
+from dough_framework.workflows.import_original import import_original
 
 #: The original's Hough radii on targets/d5..d8 (reference README).
 HOUGH_RADIUS_PX = {"d5": 64, "d6": 76, "d7": 90, "d8": 103}

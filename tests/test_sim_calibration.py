@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from reference_data import EXP01
 
-from dough_framework.sim.calibration import (
+from dough_framework.workflows.calibration import (
     IOU_SCALE,
     ROLLS_SCALE,
     _mean_curves,

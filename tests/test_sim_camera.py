@@ -16,7 +16,7 @@ from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
 from dough_framework.perception.rig import PinholeRig
 from dough_framework.perception.targets import CircleTargetParams, design_outline, find_circle
-from dough_framework.sim.arm import pin_pose, pose_for
+from dough_framework.robot.arm import pin_pose, pose_for
 from dough_framework.sim.camera import CameraParams, RenderError, SimCamera, mount_extrinsic
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.types import Frame

@@ -31,7 +31,7 @@ from dough_framework.hardware.tactile import (
     summarise,
 )
 from dough_framework.plugin_manager import build_plugin_manager
-from dough_framework.sim.arm import MotionTiming
+from dough_framework.robot.arm import MotionTiming
 
 
 def test_simulated_presses_are_reproducible_and_re_moulded() -> None:

@@ -14,7 +14,7 @@ from dough_framework.servers.widowx_bridge.motion import Box
 from dough_framework.servers.widowx_bridge.server import BridgeServer
 from widowx_helpers import ROLL, RawClient, running_bridge, stroke_message
 
-from dough_framework.sim.arm import MotionTiming
+from dough_framework.robot.arm import MotionTiming
 from dough_framework.types import Stroke
 
 TOKEN = "0123456789abcdef0123456789abcdef"

@@ -15,7 +15,7 @@ from dough_framework.servers.widowx_bridge import protocol
 from dough_framework.servers.widowx_bridge.backend_sim import SimBackend
 from dough_framework.servers.widowx_bridge.server import BridgeServer
 
-from dough_framework.sim.arm import MotionTiming, WidowX250s, plan_stroke
+from dough_framework.robot.arm import MotionTiming, WidowX250s, plan_stroke
 from dough_framework.types import RollResult, Stroke
 
 HEARTBEAT_S = 0.1

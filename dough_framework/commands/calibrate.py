@@ -1,6 +1,6 @@
 """``dough calibrate``: fit the simulated materials to the real exp01 logs.
 
-For each material, a bounded Nelder-Mead search (:mod:`dough_framework.sim.calibration`)
+For each material, a bounded Nelder-Mead search (:mod:`dough_framework.workflows.calibration`)
 runs the exp01 conditions (T4.0, end point Target, shrink disabled, the three start
 methods) through the kernel on the simulated rig and matches the mean IoU and max
 height per iteration of the real runs. The best values and their fit errors are
@@ -17,7 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from dough_framework.errors import ConfigError
-from dough_framework.sim.calibration import (
+from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
+from dough_framework.workflows.calibration import (
     FIT_FIELDS,
     VALIDATION,
     Simulator,
@@ -25,7 +26,6 @@ from dough_framework.sim.calibration import (
     fit_material,
     real_curves,
 )
-from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
 
 #: The real logs next to the repository (the reference data of the project).
 DEFAULT_LOGS = (

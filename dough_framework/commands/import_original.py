@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.recording.original import import_original
+from dough_framework.workflows.import_original import import_original
 
 
 def add_parser(sub: Any) -> None:

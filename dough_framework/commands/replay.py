@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.recording.replay import TOLERANCE, check_replay
+from dough_framework.workflows.replay import TOLERANCE, check_replay
 
 
 def add_parser(sub: Any) -> None:

@@ -15,7 +15,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from dough_framework.config import target_center
 from dough_framework.hardware.tactile import (
     PressMeasurement,
     PressTestParams,
@@ -27,6 +26,7 @@ from dough_framework.hardware.tactile import (
     report_json,
     summarise,
 )
+from dough_framework.perception.rig import target_center
 
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
 

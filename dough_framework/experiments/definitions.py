@@ -17,8 +17,8 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from dough_framework.dcd import deform_by_sgd
+from dough_framework.experiments.conditions import TARGET_INCHES, Condition
 from dough_framework.geometry import circle_polygon, fill_polygon
-from dough_framework.report.runs import TARGET_INCHES, Condition
 from dough_framework.types import FloatArray
 
 #: Display names of config values, by factor (the paper's spelling).

@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from dough_framework.config import target_center
 from dough_framework.errors import ConfigError, HardwareError
-from dough_framework.sim.arm import MotionTiming
+from dough_framework.perception.rig import target_center
+from dough_framework.robot.arm import MotionTiming
 from dough_framework.types import Stroke
 
 

@@ -27,6 +27,16 @@ import numpy.typing as npt
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.types import BoolArray, FloatArray, Frame
 
+#: Where the original rig's printed target lay on the plate (base frame, metres; the
+#: reference README): the default centre of the sheet, the moulded dough and the camera.
+TARGET_CENTER_M: tuple[float, float] = (0.172, 0.006)
+
+
+def target_center() -> list[float]:
+    """:data:`TARGET_CENTER_M` as a fresh list (a dataclass field default)."""
+    return list(TARGET_CENTER_M)
+
+
 #: Original rig: image (u, v) -> cloud xy at the plate, ``x = a*u + b``, ``y = c*v + d``.
 ORIGINAL_PIXEL_TO_CLOUD: tuple[float, float, float, float] = (
     0.0009652963665596975,

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dough_framework.config import TARGET_CENTER_M
+from dough_framework.perception.rig import TARGET_CENTER_M
 from dough_framework.types import CameraIntrinsics, FloatArray, Frame
 
 SHEET_BGR = (208, 212, 214)

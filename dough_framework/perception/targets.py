@@ -20,12 +20,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from dough_framework.config import target_center
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.polygons import ccw, fill, offset
-from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
+from dough_framework.perception.rig import Rig, check_frame_images, plate_roi, target_center
 from dough_framework.perception.segmentation import segment
 from dough_framework.registry import Params
 from dough_framework.types import BoolArray, FloatArray, Frame, Target

@@ -27,17 +27,14 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from dough_framework.errors import DoughError
+from dough_framework.experiments.conditions import FACTORS, TARGET_INCHES, Condition
 from dough_framework.experiments.sweep_progress import ERROR_FILE, STATUS_FILE, error_summary
 from dough_framework.recording.csv_log import LogError, RunLog, read_log
 from dough_framework.recording.mcap_file import Recording, RecordingWarning, read_recording
 from dough_framework.types import FloatArray
 
-#: The factors of the paper's experiments, in table order (Hydra config groups).
-FACTORS: tuple[str, ...] = ("material", "start_point", "end_point", "shrink", "target")
 #: Overrides that never make a run a different condition.
 _NOT_VARIANT = {*FACTORS, "seed", "experiment"}
-#: Paper target sizes (diameter, inch) by config name.
-TARGET_INCHES: dict[str, float] = {"t3_5": 3.5, "t4_0": 4.0, "t4_5": 4.5}
 #: Files a run folder or sweep folder may hold besides the runs themselves.
 _KNOWN_FILES = {"multirun.yaml", STATUS_FILE, ERROR_FILE}
 _STOPS_AT_LIMIT = ("time limit", "max rolls")
@@ -45,21 +42,6 @@ _STOPS_AT_LIMIT = ("time limit", "max rolls")
 
 class ReportError(DoughError):
     """A report cannot be made (no such folder, nothing readable in it)."""
-
-
-@dataclass(frozen=True, order=True)
-class Condition:
-    """One cell of the paper's experiment grids (config names, e.g. ``play_doh``)."""
-
-    material: str
-    start_point: str
-    end_point: str
-    shrink: str
-    target: str
-
-    def get(self, factor: str) -> str:
-        value: str = getattr(self, factor)
-        return value
 
 
 @dataclass

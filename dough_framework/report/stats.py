@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from dough_framework.experiments.conditions import FACTORS, Condition
 from dough_framework.experiments.definitions import Experiment, label
-from dough_framework.report.runs import FACTORS, Condition, RunData
+from dough_framework.report.runs import RunData
 
 
 def mean_std(values: Iterable[float]) -> tuple[float, float]:

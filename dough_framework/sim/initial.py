@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dough_framework.config import target_center
 from dough_framework.errors import ConfigError
+from dough_framework.perception.rig import target_center
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.relax import relax
 

@@ -16,16 +16,13 @@ faster than drawing normals.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 from scipy.special import ndtri
 
+from dough_framework.sim.camera_params import CameraParams
 from dough_framework.types import FloatArray, UInt8Array, UInt16Array
-
-if TYPE_CHECKING:
-    from dough_framework.sim.camera import CameraParams
 
 F32 = np.float32
 Box = tuple[int, int, int, int]  # image rows v0:v1, columns u0:u1

@@ -18,7 +18,7 @@ import numpy as np
 
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
-from dough_framework.sim.arm import (
+from dough_framework.robot.arm import (
     MotionTiming,
     StrokeMotion,
     Unreachable,
@@ -27,7 +27,8 @@ from dough_framework.sim.arm import (
     plan_stroke,
     ready_pose,
 )
-from dough_framework.sim.camera import CameraParams, SimCamera
+from dough_framework.sim.camera import SimCamera
+from dough_framework.sim.camera_params import CameraParams
 from dough_framework.sim.dough import DoughPhysics
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder

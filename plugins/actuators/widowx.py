@@ -1,6 +1,6 @@
 """Actuator ``widowx``: the real WidowX-250s through the bridge (servers/widowx_bridge).
 
-Every stroke is planned here with the arm model of ``dough_framework.sim.arm`` (approach,
+Every stroke is planned here with the arm model of ``dough_framework.robot.arm`` (approach,
 touch, wait, Cartesian roll, lift, ready; the motion times of ``timing``), every pose is
 checked against the run's ``workspace`` box, and only then sent; the bridge checks the
 IK of every pose again on the robot and answers per pose before anything moves.
@@ -31,14 +31,14 @@ from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.registry import Params
-from dough_framework.sim.arm import (
+from dough_framework.robot.arm import (
     MotionTiming,
     StrokeMotion,
     Unreachable,
     WidowX250s,
     plan_stroke,
 )
-from dough_framework.sim.arm import ready_pose as timing_ready_pose
+from dough_framework.robot.arm import ready_pose as timing_ready_pose
 from dough_framework.types import RollResult, Stroke
 
 START_HINT = "start the bridge: cd servers && python3 -m widowx_bridge (docs/HARDWARE.md)"

@@ -1,6 +1,6 @@
 """Sensor ``replay``: the frames of a recording, in order (``sensor=replay
 sensor.recording=PATH``). With actuator ``replay`` the run re-plans every recorded
-iteration on the recorded clock (see dough_framework/recording/replay.py)."""
+iteration on the recorded clock (see dough_framework/recording/replay_session.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.recording.replay import REPLAY, ReplaySession, session
+from dough_framework.recording.replay_session import REPLAY, ReplaySession, session
 from dough_framework.registry import Params, Register
 from dough_framework.types import Frame
 

@@ -17,7 +17,7 @@ import threading
 from typing import Any
 
 import numpy as np
-from dough_framework.sim.arm import MotionTiming, Unreachable, WidowX250s, ready_pose
+from dough_framework.robot.arm import MotionTiming, Unreachable, WidowX250s, ready_pose
 from dough_framework.types import Stroke
 
 from .motion import Joints, position

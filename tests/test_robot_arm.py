@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dough_framework.errors import ConfigError, DoughError
-from dough_framework.sim.arm import (
+from dough_framework.robot.arm import (
     M_HOME,
     MotionTiming,
     Unreachable,
