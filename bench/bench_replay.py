@@ -27,7 +27,7 @@ from typing import Any
 from dough_framework.app import compose_config
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import read_recording
+from dough_framework.recording.reader import read_recording
 from dough_framework.workflows.replay import check_replay
 
 #: Observation hooks: with only the recorder observing, their time is the recorder's.

@@ -21,7 +21,7 @@ from pathlib import Path
 from dough_framework.app import compose_config
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import build_plugin_manager
-from dough_framework.recording.mcap_file import read_recording
+from dough_framework.recording.reader import read_recording
 
 OUT = Path(__file__).resolve().parents[1] / "recordings"
 

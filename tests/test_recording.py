@@ -18,13 +18,8 @@ from record_samples import CONFIG, context, drive, rewrite
 
 from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.recording.csv_log import read_log
-from dough_framework.recording.mcap_file import (
-    FORMAT_VERSION,
-    METADATA_NAME,
-    RecordingWarning,
-    Topic,
-    read_recording,
-)
+from dough_framework.recording.format import FORMAT_VERSION, METADATA_NAME, Topic
+from dough_framework.recording.reader import RecordingWarning, read_recording
 
 N = 5
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from dough_framework.recording.mcap_file import RecordingWarning, read_recording
+from dough_framework.recording.reader import RecordingWarning, read_recording
 from dough_framework.workflows.replay import check_replay
 
 SMALL = ["+resolution=qvga"]  # conf/resolution/qvga.yaml

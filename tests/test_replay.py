@@ -13,7 +13,8 @@ from record_samples import rewrite
 from dough_framework.commands import replay as replay_command
 from dough_framework.errors import RecordingError
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import RecordingWarning, Topic, read_recording
+from dough_framework.recording.format import Topic
+from dough_framework.recording.reader import RecordingWarning, read_recording
 from dough_framework.recording.replay_session import ReplaySession
 from dough_framework.types import Stroke
 from dough_framework.workflows.replay import check_replay, replay_config

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import read_recording
+from dough_framework.recording.reader import read_recording
 from dough_framework.workflows.replay import check_replay
 
 RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"

@@ -17,7 +17,7 @@ from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
 from dough_framework.planning import Planner, PressParams
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import Recording, read_recording
+from dough_framework.recording.reader import Recording, read_recording
 from dough_framework.workflows.import_original import import_original
 
 #: The original's Hough radii on targets/d5..d8 (reference README).

@@ -14,7 +14,7 @@ from dough_framework.app import compose_config
 from dough_framework.errors import HardwareError
 from dough_framework.kernel import Kernel
 from dough_framework.plugin_manager import build_plugin_manager
-from dough_framework.recording.mcap_file import read_recording
+from dough_framework.recording.reader import read_recording
 from dough_framework.sim.world import shared_world
 
 pytestmark = pytest.mark.slow

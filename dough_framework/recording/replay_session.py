@@ -15,7 +15,7 @@ from typing import Any
 
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, RecordingError
-from dough_framework.recording.mcap_file import Recording, RecordingWarning, read_recording
+from dough_framework.recording.reader import Recording, RecordingWarning, read_recording
 from dough_framework.types import Frame, IterationRecord, RollResult, Stroke
 
 #: Name of the replay sensor and actuator plugins.

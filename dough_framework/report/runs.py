@@ -4,7 +4,7 @@ A report reads any mix of:
 
 * run folders of ``dough run`` (single runs or jobs of a sweep): ``log.csv`` (the
   original rig's CSV format, read by :mod:`dough_framework.recording.csv_log`), the recording
-  (``*.mcap``, :mod:`dough_framework.recording.mcap_file`; it adds the stop reason, the action of
+  (``*.mcap``, :mod:`dough_framework.recording.reader`; it adds the stop reason, the action of
   every iteration and the Chamfer distance), Hydra's ``.hydra/`` (the resolved config and
   the command-line overrides) and ``error.txt`` for a run that failed;
 * folders of original-format CSV logs, such as the real exp01 logs.
@@ -30,7 +30,7 @@ from dough_framework.errors import DoughError
 from dough_framework.experiments.conditions import FACTORS, TARGET_INCHES, Condition
 from dough_framework.experiments.sweep_progress import ERROR_FILE, STATUS_FILE, error_summary
 from dough_framework.recording.csv_log import LogError, RunLog, read_log
-from dough_framework.recording.mcap_file import Recording, RecordingWarning, read_recording
+from dough_framework.recording.reader import Recording, RecordingWarning, read_recording
 from dough_framework.types import FloatArray
 
 #: Overrides that never make a run a different condition.

@@ -19,7 +19,7 @@ import numpy as np
 
 from dough_framework.errors import RecordingError
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import RecordingWriter, plugin_list
+from dough_framework.recording.writer import RecordingWriter, plugin_list
 from dough_framework.types import FloatArray, Frame
 
 #: Sub-folders of a captures folder.

@@ -20,7 +20,7 @@ from dough_framework.context import RunContext
 from dough_framework.errors import RecordingError
 from dough_framework.kernel import Kernel, RunResult
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.mcap_file import Recording
+from dough_framework.recording.reader import Recording
 from dough_framework.recording.replay_session import (
     END_OF_RECORDING,
     REPLAY,

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.recording.mcap_file import RecordingWarning
+from dough_framework.recording.reader import RecordingWarning
 from dough_framework.recording.replay_session import REPLAY, TOLERANCE, ReplaySession, session
 from dough_framework.registry import Params, Register
 from dough_framework.types import RollResult, Stroke

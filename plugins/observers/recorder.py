@@ -1,7 +1,7 @@
 """Observer ``recorder``: the run's MCAP recording and its CSV log (on by default).
 
 Everything the run saw and did goes to ``<output_dir>/<file>`` (see
-dough_framework/recording/mcap_file.py). Encoding, compression and writing happen in order on
+dough_framework/recording/writer.py). Encoding, compression and writing happen in order on
 one worker thread, so the loop does not wait for them: an iteration's frame is
 compressed while perception and planning run. When the roll has ended the
 hook waits until the iteration is in the file, so a killed run leaves every completed
@@ -21,7 +21,7 @@ from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.recording.csv_log import LogWriter, log_params
-from dough_framework.recording.mcap_file import RecordingWriter, plugin_list
+from dough_framework.recording.writer import RecordingWriter, plugin_list
 from dough_framework.registry import Params, Register
 from dough_framework.types import Frame, IterationRecord, Metrics, Observation, RollResult, Target
 

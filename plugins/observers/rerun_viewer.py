@@ -23,7 +23,7 @@ from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.overlay import dough_contours, run_rig, to_px
-from dough_framework.recording.mcap_file import dumps
+from dough_framework.recording.format import dumps
 from dough_framework.registry import Params, Register
 from dough_framework.types import (
     FloatArray,
