@@ -7,6 +7,8 @@ radius lying roughly centred on the target. The nominal shape here (27 mm radius
 simulated camera and perception: the grid's walls (at most 80 deg) add a skirt. Each
 run draws its own radius, height, edge rounding, centre offset and a few low-order
 wobbles of the rim and the top from the world's generator, so N = 3 runs differ.
+A re-moulded dough also sits tilted (``tilt_sigma_m``, drawn from a stream of its own
+so that turning it on changes no other draw; docs/SIMULATOR.md, "Run-to-run spread").
 """
 
 from __future__ import annotations
@@ -38,6 +40,13 @@ class InitialShape:
     edge_sigma_m: float = 0.001
     offset_sigma_m: float = 0.0015
     wobble_m: float = 0.0006  # rim wobble amplitude (modes 2-4) and top tilt/dome
+    #: 1-sigma (per axis) of how much higher the top is at the rim than at the centre
+    #: on one side: the re-moulded dough pressed down unevenly by hand.
+    tilt_sigma_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.tilt_sigma_m >= 0.0:
+            raise ConfigError(f"sensor.dough.tilt_sigma_m must be >= 0 m, got {self.tilt_sigma_m}")
 
 
 def _profile(r: np.ndarray, radius: float, height: float, edge: float) -> np.ndarray:
@@ -56,9 +65,11 @@ def moulded_cylinder(
     shape: InitialShape,
     rng: np.random.Generator,
     wall_angle_deg: float = 80.0,
+    tilt_rng: np.random.Generator | None = None,
 ) -> HeightField:
     """A square height field of side ``grid_size_m`` centred on ``center`` holding one
-    seeded moulded cylinder whose walls are relaxed to ``wall_angle_deg``."""
+    seeded moulded cylinder whose walls are relaxed to ``wall_angle_deg``; its tilt
+    comes from ``tilt_rng`` (a child of ``rng`` when not given)."""
     n = int(round(grid_size_m / cell))
     if n < 20 or cell <= 0:
         raise ConfigError(
@@ -79,6 +90,8 @@ def moulded_cylinder(
     cx, cy = (float(c) + shape.offset_sigma_m * rng.standard_normal() for c in shape.center_m)
     modes = rng.standard_normal((3, 2)) * shape.wobble_m
     tilt = rng.standard_normal(3) * shape.wobble_m  # x tilt, y tilt, dome (m at the rim)
+    if shape.tilt_sigma_m > 0.0:
+        tilt[:2] += (tilt_rng or rng.spawn(1)[0]).normal(0.0, shape.tilt_sigma_m, 2)
 
     sub = (np.arange(n * _SUPERSAMPLE) + 0.5) / _SUPERSAMPLE - 0.5
     xs = origin[0] + sub * cell - cx

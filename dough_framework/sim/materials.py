@@ -9,12 +9,14 @@ how well ``dough calibrate`` matched the real exp01 logs (it rewrites the YAML).
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from omegaconf import OmegaConf
 
 import dough_framework.conf
@@ -85,6 +87,11 @@ class MaterialParams:
     stick_probability: float = 0.0
     #: Fraction of the volume displaced in a pass that sticks when it does.
     stick_fraction: float = 0.0
+    #: Run-to-run variation of the material (one batch is stiffer or more rate-
+    #: dependent than the next): the relative 1-sigma of ``flow_stress_pa`` (and so of
+    #: every stress derived from it) and, drawn apart, of ``rate_exponent``; each run
+    #: draws its own from the seed (:meth:`drawn`). 0: every run gets the preset.
+    spread: float = 0.0
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
@@ -101,6 +108,7 @@ class MaterialParams:
             ("crack_thickness_m", self.crack_thickness_m >= 0, ">= 0"),
             ("stick_probability", 0 <= self.stick_probability <= 1, "in [0, 1]"),
             ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
+            ("spread", math.isfinite(self.spread) and self.spread >= 0, "finite and >= 0"),
         )
         for key, ok, rule in checks:
             if not ok:
@@ -109,6 +117,20 @@ class MaterialParams:
                 )
         if len(self.color_bgr) != 3:
             raise ConfigError(f"material {self.name!r}: color_bgr needs 3 values (B, G, R)")
+
+    def drawn(self, rng: np.random.Generator) -> MaterialParams:
+        """This run's material: ``flow_stress_pa`` and ``rate_exponent`` each times an
+        independent log-normal factor of mean 1 and relative 1-sigma ``spread`` (the
+        rate exponent capped at 1); the preset itself when ``spread`` is 0."""
+        if self.spread == 0.0:
+            return self
+        sigma = math.sqrt(math.log1p(self.spread**2))
+        stress, rate = np.exp(sigma * rng.standard_normal(2) - sigma**2 / 2).tolist()
+        return dataclasses.replace(
+            self,
+            flow_stress_pa=self.flow_stress_pa * stress,
+            rate_exponent=min(self.rate_exponent * rate, 1.0),
+        )
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> MaterialParams:

@@ -100,6 +100,7 @@ class SimWorld:
         rng: np.random.Generator,
         camera_rng: np.random.Generator,
         arm_rng: np.random.Generator | None = None,
+        initial_rng: np.random.Generator | None = None,
     ) -> None:
         self.material = material
         self.printed_outline = printed_outline
@@ -108,6 +109,7 @@ class SimWorld:
         # the positioning errors' own stream (spawned when not given), so that turning
         # them on changes no other draw
         self._arm_rng = arm_rng if arm_rng is not None else rng.spawn(1)[0]
+        self._initial_rng = initial_rng
         self.scene: SceneParams | None = None
         self.arm_params: ArmParams | None = None
         self._built = False
@@ -139,7 +141,13 @@ class SimWorld:
             raise ConfigError(f"grid_cell_m must be in (0, 0.002] m, got {scene.grid_cell_m}")
         centre = (float(scene.dough.center_m[0]), float(scene.dough.center_m[1]))
         self.field: HeightField = moulded_cylinder(
-            scene.grid_size_m, scene.grid_cell_m, centre, scene.dough, self._rng, _WALL_ANGLE_DEG
+            scene.grid_size_m,
+            scene.grid_cell_m,
+            centre,
+            scene.dough,
+            self._rng,
+            _WALL_ANGLE_DEG,
+            self._initial_rng,
         )
         self.camera = SimCamera(scene.camera, self._camera_rng)
         spring = ArmSpring(arm.stiffness_n_per_m, arm.force_cap_n, arm.contact_ee_z)
@@ -235,9 +243,11 @@ def _roll_speed(stroke: Stroke, motion: StrokeMotion) -> float | None:
 
 # ---------------------------------------------------------------------- run glue
 def material_for(ctx: RunContext) -> MaterialParams:
-    """The run's material (``material`` config section; Play-Doh when absent)."""
+    """The run's material (``material`` config section; Play-Doh when absent), drawn
+    for this run from ``ctx.rng("material_spread")`` (:meth:`MaterialParams.drawn`)."""
     section = ctx.config.get("material")
-    return MaterialParams.from_mapping(section) if section else load_material("play_doh")
+    preset = MaterialParams.from_mapping(section) if section else load_material("play_doh")
+    return preset.drawn(ctx.rng("material_spread"))
 
 
 def printed_outline_for(ctx: RunContext) -> FloatArray | None:
@@ -266,6 +276,7 @@ def shared_world(ctx: RunContext) -> SimWorld:
             ctx.rng("sim_world"),
             ctx.rng("sim_camera"),
             ctx.rng("sim_arm"),
+            ctx.rng("sim_initial"),
         )
 
     return ctx.shared("sim_world", make)
