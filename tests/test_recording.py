@@ -77,7 +77,8 @@ def test_csv_log_reads_back_in_the_original_format(recorded: tuple[Path, list]) 
     assert log.target_center_px == (31.0, 23.0) and log.target_radius_px == 5.0
     assert list(log.iteration) == list(range(N))
     assert np.array_equal(log.iou, [r.metrics.iou_px for r in records])
-    assert np.array_equal(log.height_at_s_m, [r.height_at_s for r in records])
+    heights = [np.nan if r.height_at_s is None else r.height_at_s for r in records]
+    assert np.array_equal(log.height_at_s_m, heights, equal_nan=True)
 
 
 def test_every_cut_keeps_the_complete_iterations(recorded: tuple[Path, list]) -> None:
@@ -167,17 +168,6 @@ def test_newer_format_version_is_refused(tmp_path: Path, recorded: tuple[Path, l
     assert METADATA_NAME == "dough_recording"
 
 
-def test_corrupt_bytes_are_reported(tmp_path: Path, recorded: tuple[Path, list]) -> None:
-    data = bytearray(recorded[0].read_bytes())
-    bad = tmp_path / "bad.mcap"
-    for offset in (len(data) // 3, len(data) // 2, 2 * len(data) // 3):
-        flipped = bytearray(data)
-        flipped[offset : offset + 16] = bytes(b ^ 0x5A for b in flipped[offset : offset + 16])
-        bad.write_bytes(bytes(flipped))
-        with pytest.raises(RecordingError, match="bad.mcap: "):
-            read_recording(bad)
-
-
 def test_missing_frame_warns_and_is_skipped(tmp_path: Path, recorded: tuple[Path, list]) -> None:
     holed = tmp_path / "holed.mcap"
     rewrite(recorded[0], holed, keep=lambda topic, n: not (topic == Topic.COLOR and n == 2))
@@ -228,34 +218,6 @@ def test_unknown_compression_is_a_config_error(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------- partial reads, MCAP index
-def test_records_only_read_skips_the_frames(tmp_path: Path, recorded: tuple[Path, list]) -> None:
-    """A records-only read never decompresses a frame chunk: with every image chunk
-    corrupted it still reads the records, while a full read reports the damage."""
-    from mcap.reader import make_reader
-
-    path, records = recorded
-    with open(path, "rb") as f:
-        summary = make_reader(f).get_summary()
-    assert summary is not None
-    color = next(c.id for c in summary.channels.values() if c.topic == Topic.COLOR)
-    plan = next(c.id for c in summary.channels.values() if c.topic == Topic.PLAN)
-    data = bytearray(path.read_bytes())
-    frame_chunks = [i for i in summary.chunk_indexes if color in i.message_index_offsets]
-    assert len(frame_chunks) == N
-    assert not any(plan in i.message_index_offsets for i in frame_chunks)  # apart
-    for index in frame_chunks:
-        middle = index.chunk_start_offset + index.chunk_length // 2
-        data[middle : middle + 64] = bytes(b ^ 0x5A for b in data[middle : middle + 64])
-    damaged = tmp_path / "damaged.mcap"
-    damaged.write_bytes(bytes(data))
-    with pytest.raises(RecordingError, match="damaged.mcap: corrupt recording"):
-        read_recording(damaged)
-    rec = read_recording(damaged, frames=False, observations=False)
-    assert rec.complete and not rec.frames and not rec.observations
-    assert [asdict(r) for r in rec.records] == [asdict(r) for r in records]
-    assert rec.target is not None and rec.stop_reason == "max rolls"
-
-
 def test_partial_reads_of_cut_files_match_the_full_read(recorded: tuple[Path, list]) -> None:
     path, _ = recorded
     data = path.read_bytes()

@@ -9,7 +9,9 @@ before it decides to decompress it. The output is a standard MCAP file with a ch
 index, statistics and summary offsets. Compressed chunks are checked by the
 compressor's own content checksum (xxHash, several times faster than CRC32 on a
 megabyte frame) and leave the MCAP CRC at 0 ("not computed", as the format allows);
-uncompressed chunks and the summary carry CRC32s.
+uncompressed chunks and the summary carry CRC32s, and the DataEnd record the CRC32 of the
+whole data section (cheap over compressed bytes; it lets a reader that skips chunks
+notice damage in them).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ class ChunkWriter:
         self._counts: dict[int, int] = defaultdict(int)
         self._start_time: int | None = None
         self._end_time = 0
+        self._crc = 0  # of the data section so far (DataEnd's data_section_crc)
         self._reset_chunk()
 
     def _reset_chunk(self) -> None:
@@ -72,16 +75,20 @@ class ChunkWriter:
         self._chunk_start = -1
         self._chunk_end = 0
 
+    def _out(self, data: bytes) -> None:
+        self._crc = zlib.crc32(data, self._crc)
+        self._stream.write(data)
+
     def _record(self, record: McapRecord) -> int:
         """Write one record outside chunks; returns its length in bytes."""
         builder = RecordBuilder()
         record.write(builder)
         data = builder.end()
-        self._stream.write(data)
+        self._out(data)
         return len(data)
 
     def start(self, profile: str, library: str) -> None:
-        self._stream.write(MAGIC)
+        self._out(MAGIC)
         self._record(Header(profile=profile, library=library))
 
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -153,9 +160,8 @@ class ChunkWriter:
             0 if compression else zlib.crc32(data),  # 0: no CRC (the frame checksum is)
         )
         offset = self._stream.tell()
-        self._stream.write(head + struct.pack("<I", len(name)) + name)
-        self._stream.write(struct.pack("<Q", len(packed)))
-        self._stream.write(packed)
+        self._out(head + struct.pack("<I", len(name)) + name + struct.pack("<Q", len(packed)))
+        self._out(packed)
         index_start = self._stream.tell()
         offsets: dict[int, int] = {}
         for channel_id, entries in sorted(self._indexes.items()):
@@ -182,7 +188,7 @@ class ChunkWriter:
     def finish(self) -> None:
         """End the last chunk and write the summary and footer (the stream stays open)."""
         self.end_chunk()
-        self._record(DataEnd(data_section_crc=0))
+        self._record(DataEnd(data_section_crc=self._crc))
         summary_start = self._stream.tell()
         builder = RecordBuilder()
         offsets: list[SummaryOffset] = []

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.records import Footer, Header, Metadata
+from mcap.records import Header, Metadata
 
 from dough_framework.errors import RecordingError
 from dough_framework.recording import foxglove as fx
@@ -115,15 +115,15 @@ def read_recording(
     keeps everything that is complete. Skipped chunks are not checked against their CRC.
     """
     path = Path(path)
-    issues: list[str] = []
     parts = _Parts()
     version: int | None = None
-    saw_footer = False
     topics = None
     if not (frames and observations):
         topics = RECORD_TOPICS | (FRAME_TOPICS if frames else frozenset())
         topics |= OBSERVATION_TOPICS if observations else frozenset()
-    for record in scan(path, issues, topics):
+    found = scan(path, topics)
+    issues = found.issues
+    for record in found.items:
         if isinstance(record, Header):
             if record.profile != PROFILE:
                 raise RecordingError(
@@ -132,8 +132,6 @@ def read_recording(
                 )
         elif isinstance(record, Metadata) and record.name == METADATA_NAME:
             version = _version(path, record.metadata.get("format_version", ""))
-        elif isinstance(record, Footer):
-            saw_footer = True
         elif isinstance(record, Msg):
             try:
                 _collect(parts, record.topic, record.data)
@@ -145,6 +143,7 @@ def read_recording(
         raise RecordingError(
             f"{path}: no dough_framework run header (format version and {Topic.RUN}); "
             "the file is foreign or was cut before its first iteration"
+            + "".join(f"; {issue}" for issue in issues)
         )
     rec = Recording(
         path=path,
@@ -154,7 +153,7 @@ def read_recording(
         plugins=list(parts.run["plugins"]),
         target=None if parts.target is None else target_from_json(parts.target),
         stop_reason=None if parts.end is None else str(parts.end["stop_reason"]),
-        complete=saw_footer and parts.end is not None,
+        complete=found.finished and parts.end is not None,
     )
     _join(rec, parts, issues)
     rec.warnings = issues
@@ -303,9 +302,9 @@ def _join(rec: Recording, parts: _Parts, issues: list[str]) -> None:
 def _drop_unfinished(rec: Recording, issues: list[str]) -> None:
     """In a cut file, frames after the last planned one (captured, never planned) and
     a last iteration that planned a roll that never reported back (killed during the
-    roll) are not complete."""
-    if not rec.complete and rec.records and rec.frame_of:
-        planned = max(rec.frame_of.values())
+    roll) are not complete. (Imported frames, which have a source, are never planned.)"""
+    if not rec.complete and not rec.sources:
+        planned = max(rec.frame_of.values(), default=-1)
         for f in [f for f in rec.frames if f.index > planned]:
             rec.frames.remove(f)
             rec.observations.pop(f.index, None)
