@@ -7,7 +7,9 @@ Lengths are metres in the robot base frame, areas m^2, image sizes pixels.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+
+from dough_framework.validation import bounded, check_params
 
 
 @dataclass
@@ -29,9 +31,11 @@ class PerceptionParams:
         are filled. Fragments smaller than ``min_fragment_area_m2`` are dropped.
     Cloud
         ``plate_height_m``: points lower than this above the plate are plate, not
-        dough. ``voxel_size_m``: voxel grid (the original's 4 mm). Statistical outlier
-        removal: ``outlier_neighbors`` neighbours, ``outlier_std_ratio`` sigmas
-        (0 neighbours disables it). ``cloud_over_mask``: keep only points seen
+        dough. ``min_dough_height_m``: with depth, a fragment whose points never rise
+        this high is flat (a printed shape, a stain) and not dough. ``voxel_size_m``:
+        voxel grid (the original's 4 mm). Statistical outlier removal:
+        ``outlier_neighbors`` neighbours, ``outlier_std_ratio`` sigmas (0 neighbours
+        disables it). ``cloud_over_mask``: keep only points seen
         through the dough mask dilated by ``cloud_mask_margin_px``.
     Metrics
         ``iou_mode``: ``"metric"`` (top-view grid in base xy, ``iou_cell_m`` cells,
@@ -41,23 +45,27 @@ class PerceptionParams:
         distance.
     """
 
-    crop_min: list[float] = field(default_factory=lambda: [0.06, -0.145, -0.02])
-    crop_max: list[float] = field(default_factory=lambda: [0.36, 0.20, 0.12])
+    crop_min: list[float] = bounded(factory=lambda: [0.06, -0.145, -0.02], length=3)
+    crop_max: list[float] = bounded(factory=lambda: [0.36, 0.20, 0.12], length=3)
 
-    seg_min_chroma: float = 12.0
-    seg_min_saturation: float = 0.52
-    seg_open_px: int = 3
-    seg_refine_px: int = 3
-    min_fragment_area_m2: float = 2.5e-5
+    seg_min_chroma: float = bounded(12.0, ge=0.0)
+    seg_min_saturation: float = bounded(0.52, ge=0.0, lt=1.0)
+    seg_open_px: int = bounded(3, ge=0, le=64)
+    seg_refine_px: int = bounded(3, ge=0, le=64)
+    min_fragment_area_m2: float = bounded(2.5e-5, ge=0.0)
 
-    plate_height_m: float = 0.002
-    voxel_size_m: float = 0.004
-    outlier_neighbors: int = 20
-    outlier_std_ratio: float = 2.0
+    plate_height_m: float = bounded(0.002, ge=0.0)
+    min_dough_height_m: float = bounded(0.003, ge=0.0)
+    voxel_size_m: float = bounded(0.004, gt=0.0, le=0.05)
+    outlier_neighbors: int = bounded(20, ge=0, le=1000)
+    outlier_std_ratio: float = bounded(2.0, gt=0.0)
     cloud_over_mask: bool = True
-    cloud_mask_margin_px: int = 4
+    cloud_mask_margin_px: int = bounded(4, ge=0, le=256)
 
     iou_mode: str = "metric"
-    iou_cell_m: float = 0.001
-    iou_half_size_m: float = 0.15
-    chamfer_spacing_m: float = 0.004
+    iou_cell_m: float = bounded(0.001, ge=1e-4, le=0.01)
+    iou_half_size_m: float = bounded(0.15, gt=0.0, le=1.0)
+    chamfer_spacing_m: float = bounded(0.004, ge=5e-4, le=0.05)
+
+    def __post_init__(self) -> None:
+        check_params(self, "perception.")

@@ -44,10 +44,6 @@ class Perception:
                 f"perception.iou_mode must be one of {', '.join(IOU_MODES)}, "
                 f"got {params.iou_mode!r}"
             )
-        if params.iou_cell_m <= 0 or params.iou_half_size_m <= 0 or params.chamfer_spacing_m <= 0:
-            raise ConfigError(
-                "perception.iou_cell_m, iou_half_size_m and chamfer_spacing_m must be > 0"
-            )
         if (
             len(params.crop_min) != 3
             or len(params.crop_max) != 3

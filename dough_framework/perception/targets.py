@@ -14,7 +14,7 @@ are not dough. An ellipse is fitted (``fitEllipse``) to those edge pixels.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -28,6 +28,7 @@ from dough_framework.perception.rig import Rig, check_frame_images, plate_roi, t
 from dough_framework.perception.segmentation import segment
 from dough_framework.registry import Params
 from dough_framework.types import BoolArray, FloatArray, Frame, Target
+from dough_framework.validation import bounded
 
 INCH = 0.0254
 #: Vertices of a circle or ellipse outline.
@@ -50,15 +51,15 @@ class CircleTargetParams(Params):
     """
 
     name: str = "circle"
-    diameter_in: float = 4.0
-    center_m: list[float] = field(default_factory=target_center)
+    diameter_in: float = bounded(4.0, gt=0.0, le=40.0)
+    center_m: list[float] = bounded(factory=target_center, length=2)
     detect: bool = True
-    hough_dp: float = 1.0
-    hough_min_dist: float = 180.0
-    hough_param1: float = 50.0
-    hough_param2: float = 50.0
-    hough_min_radius: int = 40
-    hough_max_radius: int = 180
+    hough_dp: float = bounded(1.0, ge=0.5, le=16.0)
+    hough_min_dist: float = bounded(180.0, gt=0.0)
+    hough_param1: float = bounded(50.0, gt=0.0)
+    hough_param2: float = bounded(50.0, gt=0.0)
+    hough_min_radius: int = bounded(40, ge=0)
+    hough_max_radius: int = bounded(180, ge=0)
 
 
 @dataclass
@@ -68,9 +69,9 @@ class EllipseTargetParams(Params):
     printed outline of the first frame instead of trusting the design."""
 
     name: str = "ellipse"
-    axes_in: list[float] = field(default_factory=lambda: [4.5, 3.5])
+    axes_in: list[float] = bounded(factory=lambda: [4.5, 3.5], gt=0.0, le=40.0, length=2)
     angle_deg: float = 0.0
-    center_m: list[float] = field(default_factory=target_center)
+    center_m: list[float] = bounded(factory=target_center, length=2)
     detect: bool = True
 
 
@@ -83,8 +84,8 @@ class MaskTargetParams(Params):
 
     name: str = "mask"
     path: str = ""
-    mm_per_px: float = 1.0
-    center_m: list[float] = field(default_factory=target_center)
+    mm_per_px: float = bounded(1.0, gt=0.0)
+    center_m: list[float] = bounded(factory=target_center, length=2)
     angle_deg: float = 0.0
 
 

@@ -15,13 +15,14 @@ along its y axis. End-effector z = 0.06 m puts the pin (radius 17 mm) on the pla
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import modern_robotics as mr
 import numpy as np
 
 from dough_framework.errors import ConfigError, DoughError
 from dough_framework.types import FloatArray, Stroke
+from dough_framework.validation import bounded, check_params
 
 JOINT_NAMES: tuple[str, ...] = (
     "waist",
@@ -266,18 +267,21 @@ class MotionTiming:
     limit check refuses such a move).
     """
 
-    approach_s: float = 0.5
-    descend_s: float = 1.5
-    wait_s: float = 0.5
-    roll_s: float = 2.5
-    lift_s: float = 1.0
-    ready_s: float = 0.5
-    overhead_s: float = 0.43
+    approach_s: float = bounded(0.5, gt=0.0)
+    descend_s: float = bounded(1.5, gt=0.0)
+    wait_s: float = bounded(0.5, ge=0.0)
+    roll_s: float = bounded(2.5, gt=0.0)
+    lift_s: float = bounded(1.0, gt=0.0)
+    ready_s: float = bounded(0.5, gt=0.0)
+    overhead_s: float = bounded(0.43, ge=0.0)
     z_above: float = 0.158
-    ready: list[float] = field(default_factory=lambda: [0.057, 0.0, 0.158])
+    ready: list[float] = bounded(factory=lambda: [0.057, 0.0, 0.158], length=3)
     ready_yaw: float = 0.0
-    roll_step_m: float = 0.01
+    roll_step_m: float = bounded(0.01, ge=0.001)
     speed_limit: str = "stretch"
+
+    def __post_init__(self) -> None:
+        check_params(self, "actuator.timing.")
 
     @property
     def motion_s(self) -> float:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from dough_framework.perception.rig import target_center
+from dough_framework.validation import bounded, check_params
 
 
 @dataclass
@@ -35,36 +36,45 @@ class CameraParams:
     (``cast_shadows``) from a light ``light_size_deg`` across.
     """
 
-    width: int = 640
-    height: int = 480
-    fx: float = 610.0
-    fy: float = 610.0
+    width: int = bounded(640, ge=16, le=4096)
+    height: int = bounded(480, ge=16, le=4096)
+    fx: float = bounded(610.0, gt=0.0)
+    fy: float = bounded(610.0, gt=0.0)
     cx: float = 320.0
     cy: float = 240.0
-    extrinsic: list[float] | None = None
-    mount_height_m: float = 0.60
+    extrinsic: list[float] | None = bounded(None, length=16)
+    mount_height_m: float = bounded(0.60, gt=0.0)
     look_at: list[float] = field(default_factory=target_center)
     roll_deg: float = 0.0
     tilt_deg: float = 0.0
-    depth_fx_px: float = 337.0
-    baseline_m: float = 0.05
-    disparity_sigma_px: float = 0.012
-    subpixel_px: float = 1.0 / 32.0
-    noise_corr_px: float = 0.0
-    dropout_fraction: float = 0.002
-    dropout_radius_px: float = 2.0
-    flying_edge_m: float = 0.004
-    flying_fraction: float = 0.5
+    depth_fx_px: float = bounded(337.0, gt=0.0)
+    baseline_m: float = bounded(0.05, gt=0.0)
+    disparity_sigma_px: float = bounded(0.012, ge=0.0)
+    subpixel_px: float = bounded(1.0 / 32.0, ge=0.0)
+    noise_corr_px: float = bounded(0.0, ge=0.0, le=64.0)
+    dropout_fraction: float = bounded(0.002, ge=0.0, le=1.0)
+    dropout_radius_px: float = bounded(2.0, ge=0.0, le=64.0)
+    flying_edge_m: float = bounded(0.004, ge=0.0)
+    flying_fraction: float = bounded(0.5, ge=0.0, le=1.0)
     stereo_shadow: bool = True
-    color_sigma: float = 1.0
-    blur_sigma_px: float = 0.5
+    color_sigma: float = bounded(1.0, ge=0.0)
+    blur_sigma_px: float = bounded(0.5, ge=0.0, le=32.0)
     light_dir: list[float] = field(default_factory=lambda: [0.1, -0.5, 1.0])
-    ambient: float = 0.7
-    sheet_bgr: list[float] = field(default_factory=lambda: [170.0, 174.0, 180.0])
-    outline_bgr: list[float] = field(default_factory=lambda: [25.0, 25.0, 25.0])
-    outline_width_m: float = 0.001
-    pin_bgr: list[float] = field(default_factory=lambda: [150.0, 152.0, 158.0])
-    opaque_m: float = 0.0005
+    ambient: float = bounded(0.7, ge=0.0, le=1.0)
+    sheet_bgr: list[float] = bounded(
+        factory=lambda: [170.0, 174.0, 180.0], ge=0.0, le=255.0, length=3
+    )
+    outline_bgr: list[float] = bounded(
+        factory=lambda: [25.0, 25.0, 25.0], ge=0.0, le=255.0, length=3
+    )
+    outline_width_m: float = bounded(0.001, ge=0.0)
+    pin_bgr: list[float] = bounded(
+        factory=lambda: [150.0, 152.0, 158.0], ge=0.0, le=255.0, length=3
+    )
+    opaque_m: float = bounded(0.0005, ge=0.0)
     cast_shadows: bool = True
-    light_size_deg: float = 20.0
+    light_size_deg: float = bounded(20.0, ge=0.0, le=90.0)
     enable_noise: bool = True
+
+    def __post_init__(self) -> None:
+        check_params(self, "sensor.camera.")

@@ -1,0 +1,146 @@
+"""Declared ranges of numeric parameters, checked when the params are built.
+
+A params dataclass states each range beside its field with :func:`bounded`::
+
+    @dataclass
+    class PressParams:
+        z_contact: float = 0.06
+        gain: float = bounded(0.4, ge=0.0)
+
+        def __post_init__(self) -> None:
+            check_params(self)
+
+:func:`check_params` walks a params dataclass (or a composed Hydra config of them, so
+the message names the full key, e.g. ``sensor.camera.width``) and raises one
+:class:`~dough_framework.errors.ConfigError` for the first value that is wrong: every
+float (and every number of a list) must be finite, and within its declared bounds.
+Fields without bounds are only checked for finiteness; ``bool`` is not a number here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+
+from dough_framework.errors import ConfigError
+
+#: The key of the field metadata that holds a field's :class:`Bounds`.
+BOUNDS = "dough_bounds"
+
+
+@dataclass(frozen=True)
+class Bounds:
+    """The allowed values of a number (or of every number of a list)."""
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    length: int | None = None  # for a list: its required length
+
+    def rule(self, integer: bool = False) -> str:
+        """The rule as an error message states it, e.g. ``a finite number in (0, 1]``."""
+        low = (
+            f"[{self.ge:g}"
+            if self.ge is not None
+            else f"({self.gt:g}"
+            if self.gt is not None
+            else None
+        )
+        high = (
+            f"{self.le:g}]"
+            if self.le is not None
+            else f"{self.lt:g})"
+            if self.lt is not None
+            else None
+        )
+        kind = "an integer" if integer else "a finite number"
+        if low and high:
+            return f"{kind} in {low}, {high}"
+        if low:
+            return f"{kind} {'>=' if low[0] == '[' else '>'} {low[1:]}"
+        if high:
+            return f"{kind} {'<=' if high[-1] == ']' else '<'} {high[:-1]}"
+        return kind
+
+    def allows(self, value: float) -> bool:
+        """Whether the number ``value`` is finite and inside the bounds."""
+        return (
+            math.isfinite(value)
+            and (self.ge is None or value >= self.ge)
+            and (self.gt is None or value > self.gt)
+            and (self.le is None or value <= self.le)
+            and (self.lt is None or value < self.lt)
+        )
+
+
+FINITE = Bounds()
+
+
+def bounded(
+    default: Any = dataclasses.MISSING,
+    *,
+    factory: Callable[[], Any] | None = None,
+    ge: float | None = None,
+    gt: float | None = None,
+    le: float | None = None,
+    lt: float | None = None,
+    length: int | None = None,
+) -> Any:
+    """A dataclass field with a default (or a default ``factory``) and declared bounds."""
+    metadata = {BOUNDS: Bounds(ge=ge, gt=gt, le=le, lt=lt, length=length)}
+    if factory is not None:
+        return dataclasses.field(default_factory=factory, metadata=metadata)
+    return dataclasses.field(default=default, metadata=metadata)
+
+
+def check_params(params: Any, prefix: str = "") -> None:
+    """Raise :class:`ConfigError` for the first number of ``params`` (a params dataclass,
+    or a composed config whose nodes are typed by them) that is not finite or outside its
+    field's bounds; keys are named ``prefix`` + the field path."""
+    if isinstance(params, DictConfig):
+        kind = OmegaConf.get_type(params)
+        items: list[tuple[str, Any]] = [
+            (str(k), params[k]) for k in params if not OmegaConf.is_missing(params, k)
+        ]
+    elif dataclasses.is_dataclass(params) and not isinstance(params, type):
+        kind = type(params)
+        items = [(f.name, getattr(params, f.name)) for f in dataclasses.fields(params)]
+    else:
+        return
+    fields = (
+        {f.name: f for f in dataclasses.fields(kind)}
+        if isinstance(kind, type) and dataclasses.is_dataclass(kind)
+        else {}
+    )
+    for name, value in items:
+        key = f"{prefix}{name}"
+        declared = fields[name].metadata.get(BOUNDS) if name in fields else None
+        if isinstance(value, DictConfig) or (
+            dataclasses.is_dataclass(value) and not isinstance(value, type)
+        ):
+            check_params(value, f"{key}.")
+        elif not isinstance(value, Mapping):  # a plain dict is checked when it is built
+            _check_value(key, value, declared or FINITE)
+
+
+def _check_value(key: str, value: Any, bounds: Bounds) -> None:
+    if isinstance(value, (list, tuple, ListConfig)):
+        if bounds.length is not None and len(value) != bounds.length:
+            raise ConfigError(
+                f"{key} has {len(value)} values; it needs {bounds.length} (e.g. {key}=[...])"
+            )
+        for i, item in enumerate(value):
+            _check_value(f"{key}[{i}]", item, bounds)
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return
+    if not bounds.allows(value):
+        raise ConfigError(
+            f"{key} = {value!r} is not allowed: it must be {bounds.rule(isinstance(value, int))}"
+        )
