@@ -73,13 +73,20 @@ def compose_config(
     return resolved(cfg)
 
 
+#: The plugin manager :func:`main` built for its configs, handed to the first run of this
+#: process (later runs and sweep workers build their own: a manager holds one run's
+#: observers and historic hook calls).
+_MAIN_PM: list[DoughPluginManager] = []
+
+
 @hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="config")
 def hydra_run(cfg: DictConfig) -> float | None:
-    """One run (one job of a sweep): the plugin manager is built inside the task."""
+    """One run (one job of a sweep)."""
     output_dir = Path(HydraConfig.get().runtime.output_dir)
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+    pm = _MAIN_PM.pop() if _MAIN_PM else build_plugin_manager()
     try:
-        result = run_episode(resolved(cfg), output_dir, build_plugin_manager())
+        result = run_episode(resolved(cfg), output_dir, pm)
     except DoughError as exc:
         if not multirun:  # one line, not Hydra's traceback
             print(f"dough run: error: {exc}", file=sys.stderr)
@@ -101,6 +108,7 @@ def main(overrides: list[str]) -> int:
     """``dough run [overrides]``: compose the config and run (or sweep with ``-m``)."""
     pm = build_plugin_manager()
     store_configs(pm)
+    _MAIN_PM[:] = [pm]
     argv = sys.argv
     sys.argv = ["dough run", *search_path_overrides(pm), *overrides]
     try:

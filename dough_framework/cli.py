@@ -39,7 +39,8 @@ def _format_warning(message: Warning | str, *args: object, **kwargs: object) -> 
     return f"warning: {message}\n"
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Sequence[str] = COMMANDS) -> argparse.ArgumentParser:
+    """The ``dough`` parser with the subcommands of ``commands`` (modules imported here)."""
     parser = argparse.ArgumentParser(
         prog="dough", description="Robotic dough shaping: capture, evaluate, plan, roll."
     )
@@ -50,10 +51,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="run the loop (Hydra overrides follow, e.g. start_point=dcd; -m sweeps)",
         add_help=False,
     )
-    for name in COMMANDS:
+    for name in commands:
         module = importlib.import_module(f"dough_framework.commands.{name}")
         module.add_parser(sub)
     return parser
+
+
+def _commands_for(args: Sequence[str]) -> Sequence[str]:
+    """The command modules a command line needs: the named subcommand's alone,
+    none for ``--version``, all of them otherwise (help, a typo)."""
+    first = args[0] if args else ""
+    module = first.replace("-", "_")
+    if module in COMMANDS and first == module.replace("_", "-"):
+        return (module,)
+    return () if first == "--version" else COMMANDS
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -66,7 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from dough_framework.app import main as run_main
 
             return run_main(args_list[1:])
-        parser = build_parser()
+        parser = build_parser(_commands_for(args_list))
         args = parser.parse_args(args_list)
         if not getattr(args, "func", None):
             parser.print_help()

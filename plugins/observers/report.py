@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-from matplotlib.figure import Figure
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
@@ -36,6 +35,8 @@ class ReportParams(Params):
 
 def plot_run(records: list[IterationRecord], title: str, path: Path) -> None:
     """IoU (loop and pixel) and max height (mm) of every iteration over time."""
+    from matplotlib.figure import Figure  # 0.5 s to import: when a plot is drawn, not at load
+
     rows = [r for r in records if r.metrics is not None]
     t = [r.time_s for r in rows]
     fig = Figure(figsize=(7, 6), dpi=100)  # no pyplot: no global backend or state

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import rerun as rr
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
@@ -53,6 +52,8 @@ class RerunViewer:
     """Logs one run to a Rerun recording stream."""
 
     def __init__(self, params: RerunParams, ctx: RunContext) -> None:
+        import rerun as rr  # 0.6 s: imported when a viewer is used, not at load
+
         if "/" in params.file:
             raise ConfigError(f"rerun file {params.file!r} must be a plain name in the run folder")
         if not params.file and not params.spawn:
@@ -84,6 +85,8 @@ class RerunViewer:
 
     @hookimpl
     def dough_after_capture(self, frame: Frame, ctx: RunContext) -> None:
+        import rerun as rr
+
         self._frame = frame
         self._time(frame.stamp)
         self.rec.log("camera/color", rr.Image(frame.color, color_model="BGR"))
@@ -106,6 +109,8 @@ class RerunViewer:
 
     @hookimpl
     def dough_run_start(self, ctx: RunContext, target: Target) -> None:
+        import rerun as rr
+
         outline = _closed(target.outline)
         z = np.zeros((len(outline), 1))
         self.rec.log("world/target", rr.LineStrips3D([np.hstack([outline, z])]), static=True)
@@ -116,6 +121,8 @@ class RerunViewer:
     def dough_after_evaluate(
         self, observation: Observation, metrics: Metrics, target: Target, ctx: RunContext
     ) -> None:
+        import rerun as rr
+
         cloud = observation.cloud
         if len(cloud):
             self.rec.log("world/cloud", rr.Points3D(cloud, radii=0.001))
@@ -130,6 +137,8 @@ class RerunViewer:
 
     @hookimpl
     def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
+        import rerun as rr
+
         self._time(record.time_s)
         if record.plan is None:
             self.rec.log("world/stroke", rr.Clear(recursive=False))
@@ -147,6 +156,8 @@ class RerunViewer:
     def dough_after_roll(
         self, record: IterationRecord, result: RollResult, ctx: RunContext
     ) -> None:
+        import rerun as rr
+
         if record.plan is None or not result.ok:
             return
         stroke = record.plan.stroke

@@ -1,0 +1,54 @@
+"""Startup: the command line imports the heavy dependencies only where they are used."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from dough_framework.cli import COMMANDS
+
+#: Dependencies that cost a large part of a second each to import.
+HEAVY = frozenset({"open3d", "matplotlib", "rerun", "numba"})
+
+
+def imports_of(*args: str) -> tuple[str, set[str]]:
+    """stdout of ``python -X importtime -m dough_framework.cli ARGS`` and the top-level
+    packages it imported."""
+    proc = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "dough_framework.cli", *args],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    names = {
+        line.rsplit("|", 1)[1].strip().split(".")[0]
+        for line in proc.stderr.splitlines()
+        if line.startswith("import time:") and line.count("|") == 2
+    }
+    return proc.stdout, names
+
+
+def test_version_imports_no_heavy_dependency() -> None:
+    out, names = imports_of("--version")
+    assert out.startswith("dough_framework ")
+    assert "dough_framework" in names  # the import log was read
+    assert not names & HEAVY, sorted(names & HEAVY)
+    assert "hydra" not in names
+
+
+def test_loading_plugins_defers_the_viewer_and_the_plots() -> None:
+    out, names = imports_of("plugins", "--json")
+    assert '"rerun"' in out and '"report"' in out  # both observers are registered
+    assert not names & {"rerun", "matplotlib"}, sorted(names & {"rerun", "matplotlib"})
+
+
+def test_help_lists_every_subcommand() -> None:
+    out, _ = imports_of("--help")
+    for name in ("run", *COMMANDS):
+        assert name.replace("_", "-") in out
+
+
+def test_a_subcommand_with_a_dash_is_found() -> None:
+    out, names = imports_of("sweep-status", "--help")
+    assert "sweep-status" in out
+    assert not names & HEAVY, sorted(names & HEAVY)
