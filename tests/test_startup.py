@@ -42,10 +42,11 @@ def test_loading_plugins_defers_the_viewer_and_the_plots() -> None:
     assert not names & {"rerun", "matplotlib"}, sorted(names & {"rerun", "matplotlib"})
 
 
-def test_help_lists_every_subcommand() -> None:
-    out, _ = imports_of("--help")
+def test_help_lists_every_subcommand_and_imports_no_heavy_dependency() -> None:
+    out, names = imports_of("--help")
     for name in ("run", *COMMANDS):
         assert name.replace("_", "-") in out
+    assert not names & HEAVY, sorted(names & HEAVY)
 
 
 def test_a_subcommand_with_a_dash_is_found() -> None:

@@ -6,8 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.workflows.import_original import import_original
-
 
 def add_parser(sub: Any) -> None:
     parser = sub.add_parser(
@@ -20,6 +18,8 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dough_framework.workflows.import_original import import_original  # open3d, mcap
+
     path = import_original(args.captures, args.out)
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
     return 0

@@ -23,8 +23,6 @@ from dough_framework.errors import ConfigError, DoughError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.metrics import height_at
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.pipeline import Perception
-from dough_framework.plugin_manager import build_plugin_manager
 from dough_framework.types import Frame, Metrics, Observation, Target
 
 INCH = 0.0254
@@ -75,6 +73,9 @@ def run(args: argparse.Namespace) -> int:
 
 def perceive(args: argparse.Namespace) -> dict[str, Any]:
     """Everything the command reports, as plain data."""
+    from dough_framework.perception.pipeline import Perception  # open3d: 0.7 s to import
+    from dough_framework.plugin_manager import build_plugin_manager
+
     frame = _frame(args)
     pm = build_plugin_manager()
     ctx = RunContext(config={}, seed=0, output_dir=Path("."), plugins=pm)

@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.workflows.replay import TOLERANCE, check_replay
+from dough_framework.recording.replay_session import TOLERANCE
 
 
 def add_parser(sub: Any) -> None:
@@ -35,6 +35,8 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dough_framework.workflows.replay import check_replay  # the kernel: open3d, numba
+
     report = check_replay(args.recording, tolerance=args.tol, output_dir=args.output)
     rec, result = report.recording, report.result
     print(

@@ -6,8 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from dough_framework.report.build import build_report
-
 
 def add_parser(sub: Any) -> None:
     parser = sub.add_parser(
@@ -36,6 +34,8 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dough_framework.report.build import build_report  # matplotlib: 0.5 s to import
+
     report = build_report(args.dirs, args.out, synthetic=args.synthetic)
     data = report.data
     counts = f"{len(data['runs'])} runs, {len(data['failed'])} failed"
