@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from dough_framework.errors import ConfigError
 
@@ -144,3 +145,19 @@ def _check_value(key: str, value: Any, bounds: Bounds) -> None:
         raise ConfigError(
             f"{key} = {value!r} is not allowed: it must be {bounds.rule(isinstance(value, int))}"
         )
+
+
+def typed_params(schema: type, values: Mapping[str, Any], prefix: str = "") -> Any:
+    """``values`` (plain data, e.g. parsed from the command line) as the params
+    dataclass ``schema``: types converted and checked as Hydra does, unknown keys
+    refused, numbers checked; one :class:`ConfigError` naming ``prefix`` + the key."""
+    try:
+        node = OmegaConf.merge(OmegaConf.structured(schema), dict(values))
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None)
+        what = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ConfigError(
+            f"{prefix}{key}: {what}" if key else f"{prefix.rstrip('.')}: {what}"
+        ) from None
+    check_params(node, prefix)
+    return OmegaConf.to_object(node)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import warnings
 from pathlib import Path
 
@@ -17,6 +18,9 @@ from dough_framework.perception.synthetic import Blob, Scene, render
 from dough_framework.plugin_manager import build_plugin_manager
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
+#: A filled, saturated disk printed on the sheet (no height): a colour test alone takes
+#: it for dough.
+PRINTED_DISK = Blob((0.19, -0.02), 0.022, 0.0, (200, 60, 20))
 
 
 def parse(argv: list[str]) -> argparse.Namespace:
@@ -38,7 +42,9 @@ def call(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str,
 def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     d = tmp_path_factory.mktemp("perceive")
     frame = render(Scene(blobs=[Blob((0.172, 0.006), 0.028, 0.018, (40, 120, 30))]))
-    assert frame.depth is not None
+    printed = render(Scene(blobs=[PRINTED_DISK]))
+    both = render(Scene(blobs=[PRINTED_DISK, Blob((0.15, 0.03), 0.02, 0.015, (40, 120, 30))]))
+    assert frame.depth is not None and printed.depth is not None and both.depth is not None
     out: dict[str, np.ndarray] = {
         "color": frame.color,
         "depth": frame.depth,
@@ -46,6 +52,11 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         "zero_depth": np.zeros_like(frame.depth),
         "blank": render(Scene(target_radius=0.0)).color,
         "sheet": render(Scene()).color,
+        "sheet_depth": render(Scene()).depth,
+        "print": printed.color,
+        "print_depth": printed.depth,
+        "print_and_dough": both.color,
+        "print_and_dough_depth": both.depth,
     }
     paths = {}
     for name, image in out.items():
@@ -54,6 +65,13 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     paths["text"] = str(d / "notes.png")
     Path(paths["text"]).write_text("not an image")
     paths["missing"] = str(d / "missing.png")
+    for name, array in (
+        ("string_points", np.array([["a", "b", "c"]])),
+        ("record_points", np.zeros(4, dtype=[("x", "f8"), ("y", "f8"), ("z", "f8")])),
+        ("flat_points", np.zeros(12)),
+    ):
+        paths[name] = str(d / f"{name}.npy")
+        np.save(paths[name], array)
     return paths
 
 
@@ -96,13 +114,24 @@ def test_target_parameters_from_the_command_line(
         (["text"], "not an image"),
         (["missing"], "no such file"),
         (["blank"], "no target circle found"),
-        (["sheet"], "no dough in frame 0"),
         (["color", "--depth", "small_depth"], "align depth to colour"),
         (["color", "--depth", "zero_depth"], "all zero"),
         (["color", "--depth", "text"], "not an image"),
         (["color", "--points", "missing"], "no such file"),
         (["color", "--rig", "nonesuch"], "unknown rig"),
         (["color", "-p", "diameter"], "KEY=VALUE"),
+        (["color", "-p", "diameter_in=abc"], "-p diameter_in: Value 'abc'"),
+        (["color", "-p", "diameter_in=[1,2]"], "-p diameter_in: "),
+        (["color", "-p", "center_m=abc"], "-p center_m: "),
+        (["color", "-p", "center_m=[0.1]"], "-p center_m has 1 values; it needs 2"),
+        (["color", "-p", "hough_dp=-1"], "-p hough_dp = -1.0 is not allowed"),
+        (["color", "-p", "detect=maybe"], "-p detect: Value 'maybe' is not a valid bool"),
+        (["color", "-p", "diameter_in=nan"], "-p diameter_in = nan is not allowed"),
+        (["color", "-p", "radius=3"], "-p radius: Key 'radius' not in"),
+        (["color", "-p", "diameter_in=[1,"], "-p diameter_in: '[1,' is not a value"),
+        (["color", "--points", "string_points"], "it must be an N x 3 array of numbers"),
+        (["color", "--points", "record_points"], "it must be an N x 3 array of numbers"),
+        (["color", "--points", "flat_points"], "has shape (12,); it must be N x 3"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(
@@ -113,6 +142,50 @@ def test_errors_are_one_line_and_exit_2(
     assert rc == 2
     assert out == ""
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("depth", [None, "sheet_depth"])
+def test_target_without_dough_reports_the_target_and_no_dough(
+    files: dict[str, str], capsys: pytest.CaptureFixture[str], depth: str | None
+) -> None:
+    extra = ["--depth", files[depth]] if depth else []
+    rc, out, err = call([files["sheet"], *extra, "--json"], capsys)
+    assert rc == 0, err
+    report = json.loads(out)
+    assert report["dough"] is None and report["iou"] is None and report["heights"] is None
+    assert report["target"]["radius_px"] == pytest.approx(51.6, abs=1.5)
+    assert "no dough in frame 0" in report["no_dough"]
+    rc, out, err = call([files["sheet"], *extra], capsys)
+    assert rc == 0 and "target    circle" in out and "dough     none: no dough" in out
+
+
+def test_a_flat_printed_disk_is_not_dough_with_depth(
+    files: dict[str, str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc, out, err = call([files["print"], "--depth", files["print_depth"], "--json"], capsys)
+    assert rc == 0, err
+    report = json.loads(out)
+    assert report["dough"] is None and "flat" in report["no_dough"]
+    assert "min_dough_height_m" in report["no_dough"]
+    # beside real dough the print is dropped and the dough alone is measured
+    rc, out, err = call(
+        [files["print_and_dough"], "--depth", files["print_and_dough_depth"], "--json"], capsys
+    )
+    assert rc == 0, err
+    report = json.loads(out)
+    assert report["dough"]["n_fragments"] == 1
+    assert report["dough"]["area_m2"] == pytest.approx(math.pi * 0.02**2, rel=0.1)
+    assert report["heights"]["max_height_m"] == pytest.approx(0.015, abs=0.003)
+
+
+def test_without_depth_a_print_counts_as_dough_and_the_output_says_so(
+    files: dict[str, str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc, out, err = call([files["print"], "--json"], capsys)
+    assert rc == 0, err
+    report = json.loads(out)
+    assert report["dough"]["n_fragments"] == 1
+    assert "without depth a flat, saturated print counts as dough" in report["note"]
 
 
 def test_plugins_are_registered_under_their_names() -> None:

@@ -1,13 +1,16 @@
 """``dough perceive IMAGE``: run perception on one capture and print what it sees.
 
 Target (centre, radius, metric size), dough (area, fragments), IoU (pixels and metric
-grid) and, with ``--depth`` or ``--points``, heights. Errors are one line on stderr
-and exit code 2.
+grid) and, with ``--depth`` or ``--points``, heights. A frame with the target and no
+dough reports the target and "no dough" (``"dough": null`` in ``--json``), exit code 0;
+with depth, flat saturated regions (a print) are not dough. Errors are one line on
+stderr and exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -18,12 +21,12 @@ import cv2
 import numpy as np
 import yaml
 
-from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, DoughError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.metrics import height_at
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.types import Frame, Metrics, Observation, Target
+from dough_framework.validation import typed_params
 
 INCH = 0.0254
 
@@ -73,20 +76,29 @@ def run(args: argparse.Namespace) -> int:
 
 def perceive(args: argparse.Namespace) -> dict[str, Any]:
     """Everything the command reports, as plain data."""
-    from dough_framework.perception.pipeline import Perception  # open3d: 0.7 s to import
+    from dough_framework.perception.pipeline import NoDough, Perception  # open3d: 0.7 s
     from dough_framework.plugin_manager import build_plugin_manager
 
     frame = _frame(args)
     pm = build_plugin_manager()
-    ctx = RunContext(config={}, seed=0, output_dir=Path("."), plugins=pm)
+    ctx = pm.context({}, 0, Path("."))
     rig_name = args.rig or ("original" if args.points else "pinhole")
     rig = pm.registry("rigs").create(rig_name, ctx, {})
-    find_target = pm.registry("targets").create(args.target, ctx, _params(args.target_param))
-    target: Target = find_target(frame, rig)
-    perception = Perception(rig, PerceptionParams())
-    obs = perception.observe(frame, need_cloud=False)
-    metrics = perception.evaluate(obs, target)
-    return _report(args, rig_name, target, obs, metrics)
+    targets = pm.registry("targets")
+    params = typed_params(targets.get(args.target).config, _params(args.target_param), "-p ")
+    values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    find_target = targets.create(args.target, ctx, {**values, "name": args.target})
+    try:
+        target: Target = find_target(frame, rig)
+        perception = Perception(rig, PerceptionParams())
+        try:
+            obs = perception.observe(frame, need_cloud=False)
+        except NoDough as exc:
+            return _report(args, rig_name, target, None, None, str(exc))
+        return _report(args, rig_name, target, obs, perception.evaluate(obs, target))
+    except cv2.error as exc:  # OpenCV refusing a parameter or an image
+        message = str(exc).strip().splitlines()[-1]
+        raise PerceptionError(f"OpenCV refused the input: {message}") from None
 
 
 def _frame(args: argparse.Namespace) -> Frame:
@@ -108,6 +120,19 @@ def _frame(args: argparse.Namespace) -> Frame:
             points = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise PerceptionError(f"--points {path} is not a numpy .npy array: {exc}") from None
+        if (
+            not isinstance(points, np.ndarray)
+            or points.dtype.fields
+            or points.dtype.kind not in "fiu"
+        ):
+            dtype = getattr(points, "dtype", type(points).__name__)
+            raise PerceptionError(
+                f"--points {path} holds {dtype} values; it must be an N x 3 array of numbers "
+                "(x, y, z in metres, camera frame)"
+            )
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise PerceptionError(f"--points {path} has shape {points.shape}; it must be N x 3")
+        points = points.astype(np.float64)
     return Frame(index=0, stamp=0.0, color=color, depth=depth, points_camera=points)
 
 
@@ -127,7 +152,12 @@ def _params(items: list[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ConfigError(f"target parameter {item!r} must be KEY=VALUE")
-        out[key] = yaml.safe_load(value)
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError:
+            raise ConfigError(
+                f"-p {key}: {value!r} is not a value (a number, true/false, [a, b])"
+            ) from None
     return out
 
 
@@ -136,8 +166,15 @@ def _finite(x: float) -> float | None:
 
 
 def _report(
-    args: argparse.Namespace, rig: str, target: Target, obs: Observation, m: Metrics
+    args: argparse.Namespace,
+    rig: str,
+    target: Target,
+    obs: Observation | None,
+    m: Metrics | None,
+    no_dough: str | None = None,
 ) -> dict[str, Any]:
+    """The report; ``obs`` and ``m`` are None for a frame without dough (``no_dough``
+    says why)."""
     area_t = abs(polygon_signed_area(target.outline))
     report: dict[str, Any] = {
         "image": args.image,
@@ -150,15 +187,20 @@ def _report(
             "diameter_m": 2 * math.sqrt(area_t / math.pi),
             "area_m2": area_t,
         },
-        "dough": {
-            "area_px": int(np.count_nonzero(obs.mask)),
-            "area_m2": m.dough_area_m2,
-            "n_fragments": obs.n_fragments,
-            "fragment_areas_m2": obs.fragment_areas_m2,
-        },
-        "iou": {"pixel": _finite(m.iou_px), "metric": m.iou},  # default iou_mode: metric
+        "dough": None,
+        "iou": None,
         "heights": None,
     }
+    if obs is None or m is None:
+        report["no_dough"] = no_dough
+        return report
+    report["dough"] = {
+        "area_px": int(np.count_nonzero(obs.mask)),
+        "area_m2": m.dough_area_m2,
+        "n_fragments": obs.n_fragments,
+        "fragment_areas_m2": obs.fragment_areas_m2,
+    }
+    report["iou"] = {"pixel": _finite(m.iou_px), "metric": m.iou}  # default iou_mode: metric
     if len(obs.cloud):
         centroid = polygon_centroid(obs.outline)
         report["heights"] = {
@@ -169,7 +211,10 @@ def _report(
             "n_points": len(obs.cloud),
         }
     else:
-        report["note"] = "heights need depth: pass --depth PNG or --points NPY"
+        report["note"] = (
+            "heights need depth: pass --depth PNG or --points NPY (without depth a flat, "
+            "saturated print counts as dough)"
+        )
     return report
 
 
@@ -184,6 +229,9 @@ def _text(r: dict[str, Any]) -> str:
         f"({t['center_m'][0]:.4f}, {t['center_m'][1]:.4f}) m, diameter "
         f"{t['diameter_m'] * 1000:.1f} mm ({t['diameter_m'] / INCH:.2f} in)"
     )
+    if d is None:
+        lines.append(f"dough     none: {r['no_dough']}")
+        return "\n".join(lines)
     frags = ", ".join(f"{a * 1e6:.0f}" for a in d["fragment_areas_m2"])
     lines.append(
         f"dough     {d['area_px']} px, {d['area_m2'] * 1e6:.0f} mm^2 (largest); "

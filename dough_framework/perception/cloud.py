@@ -12,12 +12,13 @@ from dough_framework.types import FloatArray
 o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
 
 
-def crop(points: FloatArray, params: PerceptionParams) -> FloatArray:
-    """Points inside the workspace box and higher than the plate threshold."""
+def crop(points: FloatArray, params: PerceptionParams, min_z: float | None = None) -> FloatArray:
+    """Points inside the workspace box and at least ``min_z`` (default: the plate
+    threshold ``plate_height_m``) above the plate."""
     lo = np.asarray(params.crop_min, dtype=np.float64)
     hi = np.asarray(params.crop_max, dtype=np.float64)
     keep = np.all((points >= lo) & (points <= hi), axis=1)
-    keep &= points[:, 2] >= params.plate_height_m
+    keep &= points[:, 2] >= (params.plate_height_m if min_z is None else min_z)
     out: FloatArray = points[keep]
     return out
 

@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.perception import metrics
-from dough_framework.perception.cloud import filter_cloud
+from dough_framework.perception.cloud import crop, downsample
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.polygons import ccw, offset, rasterize
 from dough_framework.perception.rig import Rig, check_frame_images, plate_roi
@@ -21,6 +21,13 @@ from dough_framework.perception.segmentation import Segmentation, segment
 from dough_framework.types import BoolArray, FloatArray, Frame, Metrics, Observation, Target
 
 IOU_MODES = ("metric", "pixel")
+#: A fragment is dough when at least this share of its cloud points stand
+#: ``min_dough_height_m`` above the plate (a print's depth noise gives almost none).
+SOLID_FRACTION = 0.1
+
+
+class NoDough(PerceptionError):
+    """A frame without dough: no saturated region, or (with depth) only flat ones."""
 
 
 @dataclass
@@ -64,24 +71,40 @@ class Perception:
     def observe(self, frame: Frame, need_cloud: bool = True) -> Observation:
         """Everything perception extracts from ``frame``.
 
-        Raises PerceptionError for frames without dough, without usable depth (unless
-        ``need_cloud`` is False: then a frame without depth gets an empty cloud) or
-        whose cloud is empty after filtering.
+        Raises :class:`NoDough` for frames without dough (no saturated region, or with
+        depth only flat ones: a print is not dough), PerceptionError for frames without
+        usable depth (unless ``need_cloud`` is False: then a frame without depth gets an
+        empty cloud) or whose cloud is empty after filtering.
         """
         p = self.params
         seg = self.segment(frame)
         areas = self._areas_m2(seg, frame)
         keep = [i for i, a in enumerate(areas) if a >= p.min_fragment_area_m2]
         if not keep:
-            raise PerceptionError(
+            raise NoDough(
                 f"no dough in frame {frame.index}: no saturated blob of at least "
                 f"{p.min_fragment_area_m2 * 1e6:.0f} mm^2 inside the workspace crop "
                 "(check the dough is in view, the lighting and perception.seg_*)"
             )
         labels = seg.labels(keep)
-        outline = ccw(self.rig.pixel_to_plate(_outline_px(seg.contours[keep[0]]), frame))
         has_depth = frame.depth is not None or frame.points_camera is not None
-        cloud = self._cloud(frame, labels > 0) if need_cloud or has_depth else np.zeros((0, 3))
+        cloud: FloatArray = np.zeros((0, 3))
+        if need_cloud or has_depth:
+            box = self._box_cloud(frame, labels > 0)
+            solid = self._solid(box, labels, len(keep), frame)
+            if not all(solid):
+                flat = len(solid) - sum(solid)
+                keep = [i for i, ok in zip(keep, solid, strict=True) if ok]
+                if not keep:
+                    raise NoDough(
+                        f"no dough in frame {frame.index}: {flat} saturated region(s), all "
+                        f"flat (lower than perception.min_dough_height_m = "
+                        f"{p.min_dough_height_m * 1000:.1f} mm: a print or a stain, not dough)"
+                    )
+                labels = seg.labels(keep)
+                box = self._box_cloud(frame, labels > 0)
+            cloud = self._cloud(frame, box)
+        outline = ccw(self.rig.pixel_to_plate(_outline_px(seg.contours[keep[0]]), frame))
         return Observation(
             frame_index=frame.index,
             stamp=frame.stamp,
@@ -104,14 +127,37 @@ class Perception:
         per_px = np.abs(du[:, 0] * dv[:, 1] - du[:, 1] * dv[:, 0])
         return [float(a * s) for a, s in zip(seg.areas_px, per_px, strict=True)]
 
-    def _cloud(self, frame: Frame, dough: BoolArray) -> FloatArray:
+    def _box_cloud(self, frame: Frame, dough: BoolArray) -> FloatArray:
+        """The raw cloud seen through the (dilated) dough mask, inside the crop box."""
         p = self.params
         if p.cloud_over_mask:
             k = 2 * p.cloud_mask_margin_px + 1
             pixels = cv2.dilate(dough.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
         else:
             pixels = plate_roi(self.rig, frame, p.crop_min, p.crop_max)
-        cloud = filter_cloud(self.rig.cloud_base(frame, pixels), p)
+        return crop(self.rig.cloud_base(frame, pixels), p, min_z=-math.inf)
+
+    def _solid(
+        self, box: FloatArray, labels: npt.NDArray[np.int32], n: int, frame: Frame
+    ) -> list[bool]:
+        """Per fragment: False when its cloud points are flat, fewer than
+        :data:`SOLID_FRACTION` of them at least ``min_dough_height_m`` above the plate
+        (a fragment without depth points counts as solid: no evidence)."""
+        min_h = self.params.min_dough_height_m
+        if min_h <= 0 or len(box) == 0:
+            return [True] * n
+        h, w = labels.shape
+        uv = np.rint(self.rig.plate_to_pixel(box[:, :2], frame)).astype(np.int64)
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
+        label = labels[uv[inside, 1], uv[inside, 0]]
+        high = box[inside, 2] >= min_h
+        seen = np.bincount(label, minlength=n + 1)
+        tall = np.bincount(label, weights=high, minlength=n + 1)
+        return [bool(seen[k] == 0 or tall[k] >= SOLID_FRACTION * seen[k]) for k in range(1, n + 1)]
+
+    def _cloud(self, frame: Frame, box: FloatArray) -> FloatArray:
+        p = self.params
+        cloud = downsample(box[box[:, 2] >= p.plate_height_m], p)
         if len(cloud) == 0:
             raise PerceptionError(
                 f"empty cloud after filtering in frame {frame.index}: no dough point "
