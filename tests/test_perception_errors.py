@@ -10,7 +10,7 @@ import pytest
 
 from dough_framework.errors import ConfigError, DoughError, PerceptionError
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.pipeline import Perception
+from dough_framework.perception.pipeline import NoDough, Perception
 from dough_framework.perception.rig import AffineRig, PinholeRig
 from dough_framework.perception.synthetic import Blob, Scene, render
 from dough_framework.perception.targets import (
@@ -92,8 +92,12 @@ def test_no_dough_and_empty_cloud() -> None:
     with pytest.raises(PerceptionError, match="no dough in frame 0"):
         perception().observe(blank)
     flat = render(Scene(blobs=[Blob((0.172, 0.006), 0.03, 0.0005, (40, 120, 30))]))
-    with pytest.raises(PerceptionError, match="empty cloud after filtering in frame 0"):
+    with pytest.raises(NoDough, match="1 saturated region.*all flat") as exc:
         perception().observe(flat)
+    one_line(exc)
+    no_height_check = Perception(PinholeRig(), PerceptionParams(min_dough_height_m=0.0))
+    with pytest.raises(PerceptionError, match="empty cloud after filtering in frame 0"):
+        no_height_check.observe(flat)
 
 
 def test_no_target_in_view() -> None:
