@@ -1,4 +1,4 @@
-"""The calibration objective: mean curves of runs, fit errors, break-up terms."""
+"""The calibration objective: mean and spread curves of runs, fit errors, break-up terms."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ from reference_data import EXP01
 
 from dough_framework.workflows.calibration import (
     IOU_SCALE,
+    QUANTITIES,
     ROLLS_SCALE,
+    Run,
     _mean_curves,
     fit_error,
     real_curves,
@@ -17,8 +19,10 @@ from dough_framework.workflows.calibration import (
 LOGS = EXP01
 
 
-def run(iou: list[float]) -> tuple[np.ndarray, np.ndarray]:
-    return np.array(iou), np.full(len(iou), 18.0)
+def run(iou: list[float], height: float = 18.0) -> Run:
+    at_s = np.full(len(iou), height - 1.0)
+    at_s[-1] = np.nan  # no plan after the last capture
+    return Run(np.array(iou), np.full(len(iou), height), at_s)
 
 
 def test_mean_curves_count_the_runs_that_reached_each_iteration() -> None:
@@ -26,7 +30,17 @@ def test_mean_curves_count_the_runs_that_reached_each_iteration() -> None:
     assert list(c.runs) == [2, 2, 1, 1]
     assert c.rolls == pytest.approx(2.0)
     assert c.final_iou == pytest.approx(0.3)
+    assert c.final_iou_std == pytest.approx(0.2)  # population std of 0.5 and 0.1
     assert c.iou[2] == pytest.approx(0.2)
+    assert c.sd["iou"][1] == pytest.approx(0.0)
+    assert np.isnan(c.sd["iou"][2])  # one run: no spread
+    assert c.mean["height_at_s_mm"][1] == pytest.approx(17.0)  # the NaN of run 1 skipped
+
+
+def test_the_spread_is_the_sample_standard_deviation_over_runs() -> None:
+    c = _mean_curves([run([0.3, 0.4], 17.0), run([0.3, 0.5], 18.0), run([0.3, 0.9], 22.0)])
+    assert c.sd["iou"][1] == pytest.approx(np.std([0.4, 0.5, 0.9], ddof=1))
+    assert c.sd["max_height_mm"][0] == pytest.approx(np.std([17.0, 18.0, 22.0], ddof=1))
 
 
 def test_identical_curves_score_zero_and_the_break_up_terms_count_for_early_stops() -> None:
@@ -38,12 +52,21 @@ def test_identical_curves_score_zero_and_the_break_up_terms_count_for_early_stop
     assert err.rolls_error == pytest.approx(abs(3.5 - 3.0))
     assert err.final_iou_error == pytest.approx(abs(0.45 - 0.375))
     extra = err.rolls_error / ROLLS_SCALE + err.final_iou_error / IOU_SCALE
-    assert err.objective - extra == pytest.approx(
-        err.iou_rmse / IOU_SCALE + err.max_height_rmse_mm / 1.5
-    )
+    terms = sum((err.rmse[q] + err.sd_rmse[q]) / scale for q, scale in QUANTITIES.items())
+    assert err.objective - extra == pytest.approx(terms)
     # weighted by the real runs per iteration: the tail that one run alone reached
     # counts half as much as the iterations both reached
     assert err.iou_rmse < without.iou_rmse
+
+
+def test_a_simulator_with_the_right_means_but_no_spread_is_penalised() -> None:
+    real = {"s": _mean_curves([run([0.3, 0.4], 17.0), run([0.3, 0.6], 19.0)])}
+    repeatable = {"s": _mean_curves([run([0.3, 0.5], 18.0), run([0.3, 0.5], 18.0)])}
+    err = fit_error(real, repeatable, use_rolls=False)
+    assert err.iou_rmse == pytest.approx(0.0) and err.max_height_rmse_mm == pytest.approx(0.0)
+    assert err.sd_rmse["iou"] == pytest.approx(np.sqrt((0 + np.std([0.4, 0.6], ddof=1) ** 2) / 2))
+    assert err.sd_rmse["max_height_mm"] == pytest.approx(np.std([17.0, 19.0], ddof=1))
+    assert err.objective > 0.0
 
 
 def test_real_kinetic_sand_runs_stopped_after_2_to_16_rolls() -> None:
@@ -54,3 +77,16 @@ def test_real_kinetic_sand_runs_stopped_after_2_to_16_rolls() -> None:
     assert real["centroid_2d"].rolls == pytest.approx(23 / 3)  # 2, 16 and 5 rolls
     assert max(c.runs.size - 1 for c in real.values()) == 16
     assert real["highest_point"].final_iou == pytest.approx(0.339, abs=0.001)
+
+
+def test_the_real_runs_spread_004_to_012_in_final_iou() -> None:
+    if not LOGS.is_dir():
+        pytest.skip("reference logs not available")
+    stds = [
+        c.final_iou_std
+        for m in ("play_doh", "plasticine", "kinetic_sand")
+        for c in real_curves(LOGS, m).values()
+    ]
+    assert min(stds) > 0.03 and max(stds) < 0.13
+    for c in real_curves(LOGS, "play_doh").values():  # every quantity has a spread
+        assert all(np.nanmax(c.sd[q]) > 0 for q in QUANTITIES)

@@ -2,8 +2,10 @@
 
 For each material, a bounded Nelder-Mead search (:mod:`dough_framework.workflows.calibration`)
 runs the exp01 conditions (T4.0, end point Target, shrink disabled, the three start
-methods) through the kernel on the simulated rig and matches the mean IoU and max
-height per iteration of the real runs. The best values and their fit errors are
+methods) through the kernel on the simulated rig and matches the mean and the spread
+of the IoU, max height and height at S per iteration of the real runs
+(``--fields spread`` fits the material's run-to-run variation alone, with the other
+fields as they are). The best values and their fit errors are
 written into ``conf/material/<name>.yaml`` (``--dry-run`` only prints them). Only
 exp01 is used for fitting; the paper's other conditions stay for validation.
 """
@@ -19,9 +21,12 @@ from typing import Any
 from dough_framework.errors import ConfigError
 from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
 from dough_framework.workflows.calibration import (
+    BOUNDS,
     FIT_FIELDS,
+    QUANTITIES,
     VALIDATION,
     Simulator,
+    describe,
     fit_error,
     fit_material,
     real_curves,
@@ -54,6 +59,12 @@ def add_parser(sub: Any) -> None:
         "--materials",
         default=",".join(FIT_FIELDS),
         help="comma-separated materials to fit (default: all)",
+    )
+    parser.add_argument(
+        "--fields",
+        default=None,
+        help="comma-separated fields to fit (default: the material's own, e.g. "
+        f"{','.join(FIT_FIELDS['play_doh'])}; 'spread' for the run-to-run variation)",
     )
     parser.add_argument("--max-evals", type=int, default=30, help="simulations per material")
     parser.add_argument(
@@ -89,8 +100,16 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"cannot calibrate {', '.join(unknown)}; choose from {', '.join(FIT_FIELDS)}"
         )
-    if args.max_evals < len(max(FIT_FIELDS.values(), key=len)) + 1:
-        raise ConfigError("--max-evals must allow at least one simplex (5 simulations)")
+    fields = [f.strip() for f in (args.fields or "").split(",") if f.strip()]
+    if set(fields) - set(BOUNDS):
+        raise ConfigError(
+            f"--fields: cannot fit {', '.join(sorted(set(fields) - set(BOUNDS)))}; "
+            f"choose from {', '.join(BOUNDS)}"
+        )
+    most = len(fields) if fields else len(max(FIT_FIELDS.values(), key=len))
+    if args.max_evals < most + 1:
+        raise ConfigError(f"--max-evals must allow at least one simplex ({most + 1} simulations)")
+    args.fields = fields or None
     fitting = Simulator(args.seeds, args.max_rolls, args.jobs)
     reporting = Simulator(args.report_seeds, None, args.jobs)
     try:
@@ -110,7 +129,7 @@ def _calibrate(
     began = time.perf_counter()
     real = real_curves(args.logs, name)
     use_rolls = any(c.rolls < 40 for c in real.values())
-    fields = FIT_FIELDS[name]
+    fields = args.fields or FIT_FIELDS[name]
     preset = load_material(name)
     if args.evaluate:
         material, evaluations = preset, preset.fit.evaluations
@@ -121,36 +140,47 @@ def _calibrate(
     sim = reporting.curves(material, list(real))
     error = fit_error(real, sim, use_rolls)
     n_runs = len(args.report_seeds)
+    fitted_fields = list(dict.fromkeys([*preset.fit.fitted, *([] if args.evaluate else fields)]))
     fit = MaterialFit(
-        fitted=list(fields),
+        fitted=fitted_fields,
         data=f"exp01 (T4.0, end target, no shrink; {', '.join(real)}); sim N = {n_runs}",
         iou_rmse=round(error.iou_rmse, 4),
         max_height_rmse_mm=round(error.max_height_rmse_mm, 3),
+        height_at_s_rmse_mm=round(error.rmse["height_at_s_mm"], 3),
+        sd_rmse={q: round(v, 4) for q, v in error.sd_rmse.items()},
+        objective=round(error.objective, 3),
         rolls_error=round(error.rolls_error, 2) if use_rolls else None,
         final_iou_error=round(error.final_iou_error, 4) if use_rolls else None,
         evaluations=evaluations,
     )
-    if use_rolls:
-        for start, r in real.items():
-            print(
-                f"  {start:14s} rolls before the stop: sim {sim[start].rolls:.1f}, real "
-                f"{r.rolls:.1f}; final IoU sim {sim[start].final_iou:.3f}, real {r.final_iou:.3f}"
+    for start, r in real.items():
+        s = sim[start]
+        print(
+            f"  {start:14s} final IoU sim {s.final_iou:.3f} +- {s.final_iou_std:.3f}, real "
+            f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std); "
+            f"final max height sim {s.max_height_mm[-1]:.1f} mm, real {r.max_height_mm[-1]:.1f}"
+            + (
+                f"; rolls before the stop: sim {s.rolls:.1f}, real {r.rolls:.1f}"
+                if use_rolls
+                else ""
             )
+        )
     fitted = dataclasses.replace(material, fit=fit)
     values = ", ".join(f"{f}={getattr(fitted, f):.4g}" for f in fields)
     print(
-        f"{name}: {values}; IoU rmse {error.iou_rmse:.3f}, max height rmse "
-        f"{error.max_height_rmse_mm:.2f} mm (seeds {args.report_seeds}), "
+        f"{name}: {values}; {describe(error)} (seeds {args.report_seeds}), "
         f"{evaluations} evaluations, {time.perf_counter() - began:.0f} s"
     )
     if args.dry_run:
         return
     header = (
         f"{name}: calibrated by `dough calibrate` against the real exp01 logs.\n"
-        f"Fitted: {', '.join(fields)}.\n"
+        f"Fitted: {', '.join(fitted_fields)}.\n"
         "The other fields are priors (docs/SIMULATOR.md).\n"
-        f"Fit error (mean curves of all start methods, seeds {args.report_seeds}):\n"
-        f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm"
+        f"Fit error (mean and spread curves of all start methods, seeds {args.report_seeds}):\n"
+        f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm, "
+        f"height at S RMSE {error.rmse['height_at_s_mm']:.2f} mm;\nspread RMSE: "
+        + ", ".join(f"{q} {error.sd_rmse[q]:.3g}" for q in QUANTITIES)
         + (
             f",\nrolls before the stop off by {error.rolls_error:.1f}, final IoU off by "
             f"{error.final_iou_error:.3f}."

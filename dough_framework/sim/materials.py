@@ -29,14 +29,18 @@ MATERIAL_DIR = Path(dough_framework.conf.__file__).resolve().parent / "material"
 @dataclass
 class MaterialFit:
     """How a preset was calibrated: which fields were fitted to which logs, the fit
-    errors (root mean square over every roll of every fitted run; for materials whose
+    errors (root mean square over every roll of every fitted run, of the mean curves
+    and, ``sd_rmse``, of the run-to-run spread curves per quantity; for materials whose
     runs stop early also the mean absolute error of the rolls before the stop and of
-    the final IoU) and the evaluations."""
+    the final IoU), the objective and the evaluations."""
 
     fitted: list[str] = field(default_factory=list)
     data: str = ""
     iou_rmse: float | None = None
     max_height_rmse_mm: float | None = None
+    height_at_s_rmse_mm: float | None = None
+    sd_rmse: dict[str, float] = field(default_factory=dict)
+    objective: float | None = None
     rolls_error: float | None = None
     final_iou_error: float | None = None
     evaluations: int = 0

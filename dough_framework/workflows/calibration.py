@@ -1,23 +1,29 @@
 """Fit material parameters of the simulated dough to the real exp01 logs.
 
 The real logs (experiments A and B: T4.0, end point Target, shrink disabled, 300 s)
-give, per material and start method, the mean IoU and mean max height at every
-iteration over the runs that reached it. The simulator runs the same conditions
-through the kernel (``sensor=sim actuator=sim`` with the real perception and policies)
-and is scored by the root mean square difference of those mean curves over the
-iterations both have, all start methods pooled:
+give, per material and start method, three trajectories per run: the paper's pixel
+IoU, the max height and the height at S at every iteration. Over the runs that reached
+an iteration they have a mean and a spread (the sample standard deviation, the
+estimate of the run-to-run sigma, for 2 or more runs). The simulator runs the same
+conditions through the kernel (``sensor=sim actuator=sim`` with the real perception
+and policies) and is scored by the root mean square differences of the mean curves
+and of the spread curves over the iterations both have, all start methods pooled:
 
-    J = iou_rmse / 0.03 + max_height_rmse_mm / 1.5
+    J =   iou_rmse / 0.03 + max_height_rmse_mm / 1.5 + height_at_s_rmse_mm / 1.5
+        + iou_sd_rmse / 0.03 + max_height_sd_rmse_mm / 1.5 + height_at_s_sd_rmse_mm / 1.5
 
-(0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs.) For materials
-whose real runs stopped early (kinetic sand: the sand broke apart after 2-16 rolls)
-each iteration's difference is weighted by the number of real runs that reached it
-(one long run alone does not dominate the tail), and J also counts the break-up:
+(0.03 IoU and 1.5 mm are the run-to-run spread of the real N = 3 runs, so every term
+counts in units of what three real runs can tell apart; an N = 3 estimate of a sigma is
+itself uncertain by about half of it, the same order.) For materials whose real runs
+stopped early (kinetic sand: the sand broke apart after 2-16 rolls) each iteration's
+difference is weighted by the number of real runs that reached it (one long run alone
+does not dominate the tail), and J also counts the break-up:
 
     + |mean rolls - real| / 4 + |mean final IoU - real| / 0.03
 
 (start methods averaged). A bounded Nelder-Mead search over 3-4 fields per material
-(:data:`FIT_FIELDS`) minimises J.
+(:data:`FIT_FIELDS`) minimises J; ``spread`` (the material's run-to-run variation) is
+fitted on its own with the other fields fixed, over more seeds (:data:`SPREAD_FIELDS`).
 """
 
 from __future__ import annotations
@@ -56,60 +62,107 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "crack_thickness_m": (0.0005, 0.006),
     "stick_probability": (0.0, 1.0),
     "stick_fraction": (0.02, 0.5),
+    "spread": (0.0, 0.6),
 }
 LOG_SCALE = frozenset({"flow_stress_pa"})
+#: Fitted on their own, over more seeds, after :data:`FIT_FIELDS` (``--fields spread``).
+SPREAD_FIELDS: tuple[str, ...] = ("spread",)
 
 IOU_SCALE = 0.03
 HEIGHT_SCALE_MM = 1.5
 ROLLS_SCALE = 4.0
+#: The trajectories compared, and the scale of each one's terms.
+QUANTITIES: dict[str, float] = {
+    "iou": IOU_SCALE,
+    "max_height_mm": HEIGHT_SCALE_MM,
+    "height_at_s_mm": HEIGHT_SCALE_MM,
+}
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run's trajectories: pixel IoU, max height and height at S (mm) per
+    iteration (NaN where a run logged none)."""
+
+    iou: FloatArray
+    max_height_mm: FloatArray
+    height_at_s_mm: FloatArray
 
 
 @dataclass(frozen=True)
 class Curves:
-    """Mean IoU and max height (mm) per iteration, the number of runs that reached
-    each iteration, the mean number of rolls and the mean final IoU."""
+    """Per iteration, over the runs that reached it: the mean (``mean[q]``) and the
+    sample standard deviation (``sd[q]``, NaN below 2 runs) of every quantity of
+    :data:`QUANTITIES`; the number of runs that reached each iteration; the mean
+    number of rolls; the mean and the population std of the final IoU."""
 
-    iou: FloatArray
-    max_height_mm: FloatArray
+    mean: dict[str, FloatArray]
+    sd: dict[str, FloatArray]
     runs: FloatArray
     rolls: float
     final_iou: float
+    final_iou_std: float
+
+    @property
+    def iou(self) -> FloatArray:
+        return self.mean["iou"]
+
+    @property
+    def max_height_mm(self) -> FloatArray:
+        return self.mean["max_height_mm"]
 
 
 @dataclass(frozen=True)
 class FitError:
-    """How far the simulated curves lie from the real ones (``rolls_error`` and
-    ``final_iou_error``: mean absolute differences over the start methods)."""
+    """How far the simulated curves lie from the real ones: RMSE of the mean curves
+    and of the spread curves per quantity (``rmse[q]``, ``sd_rmse[q]``), and for runs
+    that stop early ``rolls_error`` and ``final_iou_error`` (mean absolute differences
+    over the start methods)."""
 
-    iou_rmse: float
-    max_height_rmse_mm: float
+    rmse: dict[str, float]
+    sd_rmse: dict[str, float]
     rolls_error: float
     final_iou_error: float
     objective: float
+
+    @property
+    def iou_rmse(self) -> float:
+        return self.rmse["iou"]
+
+    @property
+    def max_height_rmse_mm(self) -> float:
+        return self.rmse["max_height_mm"]
 
 
 def _rms(diffs: list[FloatArray], weights: list[FloatArray]) -> float:
     d, w = np.concatenate(diffs), np.concatenate(weights)
     ok = np.isfinite(d)
-    return float(np.sqrt(np.sum(w[ok] * d[ok] ** 2) / np.sum(w[ok])))
+    return float(np.sqrt(np.sum(w[ok] * d[ok] ** 2) / np.sum(w[ok]))) if ok.any() else 0.0
 
 
-def _mean_curves(series: Sequence[tuple[FloatArray, FloatArray]]) -> Curves:
-    """Mean over runs at every iteration that at least one run reached."""
-    n = max(len(iou) for iou, _ in series)
-    iou = np.full((len(series), n), np.nan)
-    height = np.full((len(series), n), np.nan)
-    for k, (i, h) in enumerate(series):
-        iou[k, : len(i)] = i
-        height[k, : len(h)] = h
-    rolls = float(np.mean([len(i) - 1 for i, _ in series]))
-    final = float(np.mean([i[-1] for i, _ in series]))
-    runs = np.sum(np.isfinite(iou), axis=0).astype(np.float64)
-    return Curves(np.nanmean(iou, axis=0), np.nanmean(height, axis=0), runs, rolls, final)
+def _mean_curves(series: Sequence[Run]) -> Curves:
+    """Mean and spread over runs at every iteration that at least one run reached."""
+    n = max(len(run.iou) for run in series)
+    mean: dict[str, FloatArray] = {}
+    sd: dict[str, FloatArray] = {}
+    for q in QUANTITIES:
+        table = np.full((len(series), n), np.nan)
+        for k, run in enumerate(series):
+            values = getattr(run, q)
+            table[k, : len(values)] = values
+        count = np.sum(np.isfinite(table), axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean[q] = np.nansum(table, axis=0) / np.where(count > 0, count, np.nan)
+            centred = np.where(np.isfinite(table), table - mean[q], 0.0)
+            sd[q] = np.sqrt(np.sum(centred**2, axis=0) / np.where(count > 1, count - 1, np.nan))
+    finals = np.array([run.iou[-1] for run in series])
+    runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
+    rolls = float(np.mean([len(run.iou) - 1 for run in series]))
+    return Curves(mean, sd, runs, rolls, float(finals.mean()), float(finals.std()))
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
-    """The real mean curves of ``material`` per start method (exp01 layout)."""
+    """The real curves of ``material`` per start method (exp01 layout)."""
     logs = [
         log
         for log in read_logs(logs_dir)
@@ -117,7 +170,11 @@ def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
     ]
     out: dict[str, Curves] = {}
     for start in START_METHODS:
-        runs = [(log.iou, log.max_height_m * 1e3) for log in logs if log.start_method == start]
+        runs = [
+            Run(log.iou, log.max_height_m * 1e3, log.height_at_s_m * 1e3)
+            for log in logs
+            if log.start_method == start
+        ]
         if runs:
             out[start] = _mean_curves(runs)
     if not out:
@@ -126,30 +183,40 @@ def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
 
 
 def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) -> FitError:
-    """RMSE of the mean curves over the iterations both have, start methods pooled;
-    with ``use_rolls`` (runs that stop early) weighted by the real runs per iteration
-    and with the break-up terms in the objective."""
-    d_iou: list[FloatArray] = []
-    d_h: list[FloatArray] = []
+    """RMSE of the mean and of the spread curves over the iterations both have, start
+    methods pooled; with ``use_rolls`` (runs that stop early) weighted by the real runs
+    per iteration and with the break-up terms in the objective."""
+    d_mean: dict[str, list[FloatArray]] = {q: [] for q in QUANTITIES}
+    d_sd: dict[str, list[FloatArray]] = {q: [] for q in QUANTITIES}
     weights: list[FloatArray] = []
     d_rolls: list[float] = []
     d_final: list[float] = []
     for start, r in real.items():
         s = sim[start]
         n = min(len(r.iou), len(s.iou))
-        d_iou.append(s.iou[:n] - r.iou[:n])
-        d_h.append(s.max_height_mm[:n] - r.max_height_mm[:n])
+        for q in QUANTITIES:
+            d_mean[q].append(s.mean[q][:n] - r.mean[q][:n])
+            d_sd[q].append(s.sd[q][:n] - r.sd[q][:n])
         weights.append(r.runs[:n] if use_rolls else np.ones(n))
         d_rolls.append(s.rolls - r.rolls)
         d_final.append(s.final_iou - r.final_iou)
-    iou_rmse = _rms(d_iou, weights)
-    h_rmse = _rms(d_h, weights)
+    rmse = {q: _rms(d_mean[q], weights) for q in QUANTITIES}
+    sd_rmse = {q: _rms(d_sd[q], weights) for q in QUANTITIES}
     rolls_err = float(np.mean(np.abs(d_rolls)))
     final_err = float(np.mean(np.abs(d_final)))
-    objective = iou_rmse / IOU_SCALE + h_rmse / HEIGHT_SCALE_MM
+    objective = sum((rmse[q] + sd_rmse[q]) / scale for q, scale in QUANTITIES.items())
     if use_rolls:
         objective += rolls_err / ROLLS_SCALE + final_err / IOU_SCALE
-    return FitError(iou_rmse, h_rmse, rolls_err, final_err, objective)
+    return FitError(rmse, sd_rmse, rolls_err, final_err, objective)
+
+
+def describe(err: FitError) -> str:
+    """The fit error in one line (mean RMSE / spread RMSE per quantity)."""
+    parts = [f"{q} {err.rmse[q]:.3g}/{err.sd_rmse[q]:.3g}" for q in QUANTITIES]
+    return (
+        f"rmse mean/sd: {', '.join(parts)}; rolls off by {err.rolls_error:.1f}, "
+        f"final IoU off by {err.final_iou_error:.3f}; J {err.objective:.3f}"
+    )
 
 
 # ---------------------------------------------------------------------- simulation
@@ -172,10 +239,9 @@ VALIDATION: dict[str, tuple[str, ...]] = {
 }
 
 
-def _episode(
-    job: tuple[dict[str, Any], tuple[str, ...], int, int | None],
-) -> tuple[FloatArray, FloatArray]:
-    """One closed-loop run through the kernel: (IoU, max height mm) per iteration."""
+def _episode(job: tuple[dict[str, Any], tuple[str, ...], int, int | None]) -> Run:
+    """One closed-loop run through the kernel: its trajectories as the CSV log has
+    them (the paper's pixel IoU, like the real logs)."""
     from dough_framework.app import compose_config
     from dough_framework.kernel import run_episode
     from dough_framework.plugin_manager import build_plugin_manager
@@ -196,10 +262,12 @@ def _episode(
     config["material"] = material
     with tempfile.TemporaryDirectory(prefix="dough-calibrate-") as out:
         result = run_episode(config, Path(out), pm)
-    rows = [r for r in result.records if r.metrics is not None]
-    iou = np.array([r.metrics.iou for r in rows if r.metrics is not None])
-    height = np.array([r.metrics.max_height * 1e3 for r in rows if r.metrics is not None])
-    return iou, height
+    rows = [(r.metrics, r.height_at_s) for r in result.records if r.metrics is not None]
+    return Run(
+        np.array([m.iou_px for m, _ in rows]),
+        np.array([m.max_height * 1e3 for m, _ in rows]),
+        np.array([np.nan if h is None else h * 1e3 for _, h in rows]),
+    )
 
 
 _PM: Any = None
@@ -296,11 +364,7 @@ def fit_material(
         values = {name: getattr(trial, name) for name in fields}
         history.append((values, err))
         shown = ", ".join(f"{k}={v:.4g}" for k, v in values.items())
-        report(
-            f"  [{len(history):2d}] {shown}: IoU rmse {err.iou_rmse:.3f}, "
-            f"height rmse {err.max_height_rmse_mm:.2f} mm, rolls off by {err.rolls_error:.1f}, "
-            f"final IoU off by {err.final_iou_error:.3f}, J {err.objective:.3f}"
-        )
+        report(f"  [{len(history):2d}] {shown}: {describe(err)}")
         return err.objective
 
     u0 = np.array([_to_unit(name, float(getattr(start, name))) for name in fields])
