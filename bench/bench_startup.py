@@ -16,17 +16,15 @@ hits both alike, and the ratio is what to compare across days.
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from against import baseline_tree
 
 #: figure -> ``dough`` arguments (``None``: a bare interpreter).
 FIGURES: dict[str, list[str] | None] = {
@@ -35,20 +33,6 @@ FIGURES: dict[str, list[str] | None] = {
     "run0": ["run", "max_rolls=0"],
     "run": ["run"],
 }
-
-
-def baseline_tree(rev: str, folder: Path) -> Path:
-    """``rev``'s files laid out as the package (plugins, conf, servers inside it)."""
-    archive = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True
-    ).stdout
-    src = folder / "src"
-    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
-        tar.extractall(src, filter="data")
-    package = src / "dough_framework"
-    for name in ("plugins", "conf", "servers"):
-        (package / name).symlink_to(src / name, target_is_directory=True)
-    return src
 
 
 def measure(

@@ -1,11 +1,13 @@
 """The simulated WidowX-250s 6-DoF arm: kinematics, reachability and the roll motion.
 
 The product-of-exponentials model of the Interbotix description (space-frame screw
-axes, home pose of ``ee_gripper`` in ``base_link``) drives :mod:`modern_robotics`.
-Inverse kinematics starts ``mr.IKinSpace`` from the closed-form solutions of this
-geometry (waist, a two-link shoulder/elbow, a spherical wrist), so it is
+axes, home pose of ``ee_gripper`` in ``base_link``): forward kinematics evaluates it
+with numpy for many joint vectors at once (Rodrigues' formula per joint); inverse
+kinematics starts :mod:`modern_robotics`' ``IKinSpace`` from the closed-form solutions
+of this geometry (waist, a two-link shoulder/elbow, a spherical wrist), so it is
 deterministic and never depends on a lucky seed; every answer is checked by forward
-kinematics and against the joint limits.
+kinematics and against the joint limits (a planned roll checks all its poses in one
+batch).
 
 The pin convention of the original rig: the end effector points down (pitch pi/2),
 its x axis along -z of the base, its z axis along the yaw heading, and the pin axis
@@ -66,6 +68,19 @@ JOINT_LIMITS_DEG: tuple[tuple[float, float], ...] = (
 )
 
 VELOCITY_LIMIT = math.pi  # rad/s, every joint
+
+
+def _skew(w: FloatArray) -> FloatArray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+#: Per joint (revolute, unit axis w, moment v): [w], [w]^2, [w] v and [w]^2 v, the
+#: constant parts of exp([S] q) = [[I + sin q [w] + (1 - cos q) [w]^2,
+#: (q I + (1 - cos q) [w] + (q - sin q) [w]^2) v], [0, 1]].
+_W = np.array([_skew(s[:3]) for s in SLIST.T])
+_W2 = _W @ _W
+_WV = np.einsum("jab,jb->ja", _W, SLIST[3:].T)
+_W2V = np.einsum("jab,jb->ja", _W2, SLIST[3:].T)
 
 # Geometry of the chain at home, read off the screw axes (metres, arm plane x-z).
 _SHOULDER_Z = 0.11065
@@ -144,14 +159,33 @@ class WidowX250s:
         self.lower = np.radians([lo for lo, _ in JOINT_LIMITS_DEG])
         self.upper = np.radians([hi for _, hi in JOINT_LIMITS_DEG])
         self.velocity_limit = VELOCITY_LIMIT
+        self._ready: dict[bytes, FloatArray] = {}
 
     def fk(self, joints: FloatArray | list[float]) -> FloatArray:
         """Pose of ``ee_gripper`` in ``base_link`` for six joint angles."""
         q = np.asarray(joints, dtype=np.float64)
         if q.shape != (6,):
             raise ConfigError(f"expected 6 joint angles, got shape {q.shape}")
-        pose: FloatArray = mr.FKinSpace(self.home, self.slist, q)
+        pose: FloatArray = self.fk_many(q[None])[0]
         return pose
+
+    def fk_many(self, joints: FloatArray) -> FloatArray:
+        """Poses (n, 4, 4) for n joint vectors (n, 6): the product of exponentials
+        exp([S1] q1) ... exp([S6] q6) M, every factor for all n at once."""
+        q = np.asarray(joints, dtype=np.float64)
+        eye = np.eye(3)
+        poses: FloatArray = np.broadcast_to(self.home, (len(q), 4, 4)).copy()
+        for j in range(5, -1, -1):
+            theta = q[:, j, None]
+            s, c = np.sin(theta)[:, :, None], np.cos(theta)[:, :, None]
+            factor = np.zeros_like(poses)
+            factor[:, :3, :3] = eye + s * _W[j] + (1.0 - c) * _W2[j]
+            factor[:, :3, 3] = (
+                theta * self.slist[3:, j] + (1.0 - c[:, 0]) * _WV[j] + (theta - s[:, 0]) * _W2V[j]
+            )
+            factor[:, 3, 3] = 1.0
+            poses = factor @ poses
+        return poses
 
     def limit_violation(self, joints: FloatArray) -> str:
         """A description of the first joint outside its limits, '' when all are inside."""
@@ -192,7 +226,11 @@ class WidowX250s:
         solutions, reason = _closed_form(pose)
         if not solutions:
             raise Unreachable(reason)
-        inside = [q for q in solutions if not self.limit_violation(q)]
+        stacked = np.array(solutions)
+        within = np.all(
+            (self.lower - _TOL_LIMIT <= stacked) & (stacked <= self.upper + _TOL_LIMIT), axis=1
+        )
+        inside = [q for q, ok in zip(solutions, within, strict=True) if ok]
         if not inside:
             raise Unreachable(self.limit_violation(solutions[0]))
         if seed_joints is not None:
@@ -201,11 +239,25 @@ class WidowX250s:
         return inside
 
     def _residual_ok(self, joints: FloatArray, target: FloatArray) -> bool:
-        reached = self.fk(joints)
-        position = float(np.linalg.norm(reached[:3, 3] - target[:3, 3]))
-        rotation = reached[:3, :3].T @ target[:3, :3]
-        angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
-        return position < 10 * _TOL_POSITION and angle < 10 * _TOL_ORIENTATION
+        return bool(_residuals_ok(self.fk(joints)[None], target[None])[0])
+
+    def ready_joints(self, pose: FloatArray) -> FloatArray:
+        """``ik(pose)`` without a seed, remembered per pose (every roll starts and ends
+        in the same ready pose)."""
+        key = pose.tobytes()
+        if key not in self._ready:
+            self._ready[key] = self.ik(pose)
+        return self._ready[key].copy()
+
+
+def _residuals_ok(reached: FloatArray, target: FloatArray) -> FloatArray:
+    """Per pose of (n, 4, 4) stacks: ``reached`` within 10x the IK tolerances of
+    ``target`` (position distance, rotation angle from trace(R_reached^T R_target))."""
+    position = np.linalg.norm(reached[:, :3, 3] - target[:, :3, 3], axis=1)
+    trace = np.einsum("nij,nij->n", reached[:, :3, :3], target[:, :3, :3])
+    angle = np.arccos(np.clip((trace - 1.0) / 2.0, -1.0, 1.0))
+    ok: FloatArray = (position < 10 * _TOL_POSITION) & (angle < 10 * _TOL_ORIENTATION)
+    return ok
 
 
 def _wrap_all(q: FloatArray) -> FloatArray:
@@ -233,7 +285,7 @@ def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
             f"no closer than {abs(_L1 - _FOREARM):.3f} m"
         )
     waist = math.atan2(wrist[1], wrist[0])
-    solutions: list[FloatArray] = []
+    solutions: list[list[float]] = []
     for waist_angle, direction in ((waist, 1.0), (_wrap(waist + math.pi), -1.0)):
         beta = math.atan2(rise, direction * radial)
         for bend in (math.acos(cos_bend), -math.acos(cos_bend)):
@@ -242,8 +294,8 @@ def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
             elbow = bend - _PHI_UPPER
             forearm = _rot(2, waist_angle) @ _rot(1, shoulder + elbow)
             for wrist_angles in _wrist_xyx(forearm.T @ rotation):
-                solutions.append(_wrap_all(np.array([waist_angle, shoulder, elbow, *wrist_angles])))
-    return solutions, ""
+                solutions.append([waist_angle, shoulder, elbow, *wrist_angles])
+    return list(_wrap_all(np.array(solutions))), ""
 
 
 def _wrist_xyx(rotation: FloatArray) -> list[tuple[float, float, float]]:
@@ -388,7 +440,7 @@ def plan_stroke(
         raise ConfigError(
             f"timing.speed_limit must be 'stretch' or 'raise', got {timing.speed_limit!r}"
         )
-    ready = arm.ik(ready_pose(timing))
+    ready = arm.ready_joints(ready_pose(timing))
     start = ready if start_joints is None else np.asarray(start_joints, dtype=np.float64)
     yaws = [_wrap(ee_yaw(stroke)), _wrap(ee_yaw(stroke) + math.pi)]
     yaws.sort(key=lambda yaw: _wrist_rate(arm, stroke, timing, yaw, start, ready))
@@ -429,13 +481,39 @@ def _wrist_rate(
 def _solve(
     arm: WidowX250s, waypoints: list[Waypoint], start: FloatArray, timing: MotionTiming
 ) -> StrokeMotion:
+    """The joints of every waypoint: the best closed-form candidate of each, checked by
+    forward kinematics in one batch; where a candidate misses (or anything fails), the
+    same as :meth:`WidowX250s.ik` waypoint by waypoint."""
+    try:
+        motion = _solve_each(arm, waypoints, start, timing, polish=False)
+    except Exception:  # the waypoint-by-waypoint path raises the error as it always did
+        return _solve_each(arm, waypoints, start, timing, polish=True)
+    targets = np.array([w.pose for w in waypoints])
+    if np.all(_residuals_ok(arm.fk_many(motion.joints), targets)):
+        return motion
+    return _solve_each(arm, waypoints, start, timing, polish=True)
+
+
+def _solve_each(
+    arm: WidowX250s,
+    waypoints: list[Waypoint],
+    start: FloatArray,
+    timing: MotionTiming,
+    polish: bool,
+) -> StrokeMotion:
+    """Waypoint by waypoint: ``arm.ik`` (``polish``), or the first closed-form candidate
+    unchecked."""
     joints = np.empty((len(waypoints), 6))
     durations = np.empty(len(waypoints))
     previous = start
     for k, waypoint in enumerate(waypoints):
         try:
-            same = k > 0 and np.array_equal(waypoint.pose, waypoints[k - 1].pose)
-            q = previous if same else arm.ik(waypoint.pose, seed_joints=previous)
+            if k > 0 and np.array_equal(waypoint.pose, waypoints[k - 1].pose):
+                q = previous
+            elif polish:
+                q = arm.ik(waypoint.pose, seed_joints=previous)
+            else:
+                q = arm.candidates(waypoint.pose, previous)[0]
         except Unreachable as error:
             x, y, z = waypoint.pose[:3, 3]
             raise Unreachable(
