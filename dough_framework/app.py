@@ -18,17 +18,40 @@ from hydra import compose, initialize_config_module
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
+from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.registry import KINDS
 from dough_framework.sim.materials import MaterialParams
+from dough_framework.validation import check_params
 
 CONFIG_PATH = "pkg://dough_framework.conf"
+
+#: Exit codes of ``dough run`` (docs/ARCHITECTURE.md, "Bad input"): 0 for a run that
+#: ended normally (time limit, target IoU, max rolls, no plan, a stop plugin), else by
+#: the stop reason's prefix; 2 for bad input (config, files); 130 when interrupted.
+EXIT_CODES: dict[str, int] = {
+    "sensor failed": 3,
+    "perception failed": 4,
+    "vetoed": 5,
+    "actuator failed": 6,
+    "roll failed": 7,
+}
+#: Exit code of a sweep (``-m``) in which a run failed (raised, or ended on a failure).
+SWEEP_FAILED = 8
+_FAILED_JOBS: list[str] = []
+
+
+def exit_code(stop_reason: str) -> int:
+    """The exit code of a run that ended with ``stop_reason`` (0: not a failure)."""
+    prefix, colon, _ = stop_reason.partition(":")
+    return EXIT_CODES.get(prefix, 0) if colon else 0
 
 
 def store_configs(pm: DoughPluginManager) -> None:
@@ -86,6 +109,7 @@ def hydra_run(cfg: DictConfig) -> float | None:
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     pm = _MAIN_PM.pop() if _MAIN_PM else build_plugin_manager()
     try:
+        check_params(cfg)  # every number finite and in its declared range, key named
         result = run_episode(resolved(cfg), output_dir, pm)
     except DoughError as exc:
         if not multirun:  # one line, not Hydra's traceback
@@ -100,6 +124,12 @@ def hydra_run(cfg: DictConfig) -> float | None:
         (output_dir / "error.txt").write_text(traceback.format_exc())
         print(f"run in {output_dir} failed; see {output_dir / 'error.txt'}", file=sys.stderr)
         return None
+    code = exit_code(result.stop_reason)
+    if code and not multirun:
+        print(f"dough run: {result.stop_reason} (exit code {code})", file=sys.stderr)
+        sys.exit(code)
+    if code:  # the sweep counts it failed (its results stay in the sweep's report)
+        (output_dir / FAILED_FILE).write_text(f"{result.stop_reason}\n")
     last = next((r.metrics for r in reversed(result.records) if r.metrics is not None), None)
     return None if last is None else last.iou
 
@@ -110,9 +140,26 @@ def main(overrides: list[str]) -> int:
     store_configs(pm)
     _MAIN_PM[:] = [pm]
     argv = sys.argv
-    sys.argv = ["dough run", *search_path_overrides(pm), *overrides]
+    exit_status = f"+hydra.callbacks.exit_status._target_={__name__}.SweepExitStatus"
+    sys.argv = ["dough run", *search_path_overrides(pm), *overrides, exit_status]
+    _FAILED_JOBS.clear()
     try:
         hydra_run()
     finally:
         sys.argv = argv
-    return 0
+    if not _FAILED_JOBS:
+        return 0
+    print(
+        f"dough run: {len(_FAILED_JOBS)} run(s) of the sweep failed: {', '.join(_FAILED_JOBS)}",
+        file=sys.stderr,
+    )
+    return SWEEP_FAILED
+
+
+class SweepExitStatus(Callback):
+    """Hydra callback (:func:`main` adds it): collects the failed jobs of a sweep (a run
+    that raised, ``error.txt``, or ended on a failure, ``failed.txt``)."""
+
+    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        state = read_sweep(Path(str(config.hydra.sweep.dir)))
+        _FAILED_JOBS.extend(str(job.path) for job in state.jobs if job.state == "failed")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from dough_framework.app import SWEEP_FAILED
 from dough_framework.experiments.sweep_progress import read_sweep
 from dough_framework.report.build import build_report
 
@@ -48,7 +49,8 @@ def test_sweep_with_a_failing_run_finishes_and_reports_it(tmp_path: Path) -> Non
         f"hydra.sweep.dir={sweep}",
         "hydra.sweep.subdir=${hydra.job.override_dirname}",
     )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.returncode == SWEEP_FAILED, proc.stderr[-3000:]  # and names the failed job
+    assert "1 run(s) of the sweep failed: " in proc.stderr and "bow_wave=1.5" in proc.stderr
     state = read_sweep(sweep)
     assert (state.total, state.count("done"), state.count("failed")) == (3, 2, 1)
     (failed,) = [j for j in state.jobs if j.state == "failed"]

@@ -8,8 +8,9 @@ the same line is available from another terminal while the sweep runs::
     dough sweep-status outputs/experiments/A/<time>
 
 A job folder is one with Hydra's ``.hydra/`` inside. It is *failed* when its status
-says so or it holds ``error.txt`` (the app writes it for a run that raised), *done*
-when it has a status, else *running* (or killed). The number of jobs comes from the
+says so or it holds ``error.txt`` (the app writes it for a run that raised) or
+``failed.txt`` (a run that ended on a failure: sensor, perception, veto, actuator,
+roll), *done* when it has a status, else *running* (or killed). The number of jobs comes from the
 basic sweeper's grid in ``multirun.yaml``.
 """
 
@@ -31,6 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 
 STATUS_FILE = "job_status.json"
 ERROR_FILE = "error.txt"
+FAILED_FILE = "failed.txt"
 
 
 def grid_size(params: dict[str, str], overrides: Sequence[str]) -> int | None:
@@ -144,10 +146,10 @@ def read_job(path: Path) -> JobState:
             status = loaded if isinstance(loaded, dict) else {}
         except (OSError, ValueError):
             status = {}
-    error_file = path / ERROR_FILE
     error = status.get("error")
-    if error is None and error_file.is_file():
-        error = error_summary(error_file.read_text(errors="replace"))
+    for error_file in (path / ERROR_FILE, path / FAILED_FILE):
+        if error is None and error_file.is_file():
+            error = error_summary(error_file.read_text(errors="replace"))
     if error is not None:
         state = "failed"
     elif status:
