@@ -1,7 +1,9 @@
 # The default run: the simulated rig (sensor=sim actuator=sim), Play-Doh, target T4.0,
-# the paper's best policy (Highest-Point start, Target end, no shrink), T_max = 300 s.
+# the paper's best policy (the heuristic policy with Highest-Point start, Target end,
+# no shrink), T_max = 300 s.
 defaults:
   - run_base
+  - policy: heuristic
   - start_point: highest_point
   - end_point: target
   - shrink: disabled

@@ -8,6 +8,7 @@ from typing import Any
 
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
+from dough_framework.validation import bounded, check_params
 
 
 @dataclass
@@ -16,8 +17,11 @@ class StopParams:
     least ``min_fragment_area_m2`` each (the real kinetic-sand runs stopped so)."""
 
     enabled: bool = True
-    max_fragments: int = 1
-    min_fragment_area_m2: float = 1.0e-4
+    max_fragments: int = bounded(1, ge=1)
+    min_fragment_area_m2: float = bounded(1.0e-4, ge=0.0)
+
+    def __post_init__(self) -> None:
+        check_params(self, "stop.")
 
 
 @dataclass
@@ -43,20 +47,24 @@ class WorkspaceParams:
                 return f"{axis} = {value:.4f} m is outside the workspace [{lo:.3f}, {hi:.3f}] m"
         return None
 
+    def __post_init__(self) -> None:
+        check_params(self, "workspace.")
+
 
 @dataclass
 class RunParams:
     """Everything of a run that is not a plugin choice."""
 
-    seed: int = 0
-    t_max: float = 300.0
-    iou_min: float = 0.95
-    max_rolls: int | None = None
+    seed: int = bounded(0, ge=0)
+    t_max: float = bounded(300.0, gt=0.0)
+    iou_min: float = bounded(0.95, ge=0.0, le=1.0)
+    max_rolls: int | None = bounded(None, ge=0)
     press: PressParams = field(default_factory=PressParams)
     stop: StopParams = field(default_factory=StopParams)
     workspace: WorkspaceParams = field(default_factory=WorkspaceParams)
     perception: PerceptionParams = field(default_factory=PerceptionParams)
     # Plugin choices: filled by their config groups (each a plugin's params dataclass).
+    policy: Any = None
     start_point: Any = None
     end_point: Any = None
     shrink: Any = None
@@ -66,3 +74,6 @@ class RunParams:
     rig: Any = None
     material: Any = None
     observers: Any = None
+
+    def __post_init__(self) -> None:
+        check_params(self)

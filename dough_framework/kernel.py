@@ -1,12 +1,15 @@
-"""The kernel: capture -> evaluate -> plan -> roll, until a stop condition.
+"""The kernel: capture -> evaluate -> (stop?) -> plan -> (veto?) -> roll, until a stop.
 
-The kernel owns the order of the loop, the clock (it only reads ``actuator.now()``)
-and the seed. Everything else is a plugin chosen by name in the run configuration.
+The kernel owns the order of the loop (documented in ``hookspecs.py``), the clock (it
+only reads ``actuator.now()``) and the seed. Everything else is a plugin chosen by name
+in the run configuration: sensor, actuator, rig, target finder, policy, observers.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,9 +18,12 @@ from dough_framework.context import RunContext
 from dough_framework.errors import DoughError, PerceptionError
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
-from dough_framework.planning import Planner, PressParams
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.types import Frame, IterationRecord, Target
+from dough_framework.protocols import Actuator, Policy, Rig, Sensor, TargetFinder
+from dough_framework.types import IterationRecord, Target
+
+#: The policy of a configuration that names none (recordings made before policies).
+DEFAULT_POLICY = "heuristic"
 
 
 @dataclass
@@ -30,12 +36,14 @@ class RunResult:
     output_dir: Path
 
 
-def _create(pm: DoughPluginManager, kind: str, ctx: RunContext, section: Any) -> Any:
-    values = dict(section or {})
-    name = values.get("name")
-    if not name:
-        raise DoughError(f"config section for {kind} has no 'name'")
-    return pm.registry(kind).create(str(name), ctx, values)
+@dataclass
+class _Devices:
+    sensor: Sensor
+    actuator: Actuator
+    rig: Rig
+    find_target: TargetFinder
+    perception: Perception
+    policy: Policy
 
 
 class Kernel:
@@ -47,150 +55,162 @@ class Kernel:
         self.config = dict(config)
         self.pm = pm or build_plugin_manager()
         output_dir.mkdir(parents=True, exist_ok=True)
-        self.ctx = RunContext(
-            config=self.config,
-            seed=int(self.config.get("seed", 0)),
-            output_dir=output_dir,
-            plugins=self.pm,
+        self.ctx: RunContext = self.pm.context(
+            self.config, int(self.config.get("seed", 0)), output_dir
         )
+        #: What hooks, observers and policies get: the run without the device channel.
+        self.plugin_ctx = self.ctx.without_devices()
         self.records: list[IterationRecord] = []
         self.target: Target | None = None
+        self.stop_reason = "error"
+        self._current: IterationRecord | None = None  # the iteration under way
 
-    # ------------------------------------------------------------------ helpers
-    def _observers(self) -> list[str]:
-        names = []
+    # ------------------------------------------------------------------ set-up
+    def _section(self, key: str, default: str | None = None) -> dict[str, Any]:
+        section = dict(self.config.get(key) or {})
+        if default is not None:
+            section.setdefault("name", default)
+        if not section.get("name"):
+            raise DoughError(f"config section {key!r} has no 'name'; choose a {key} plugin")
+        return section
+
+    def _register_observers(self, stack: ExitStack) -> None:
         for name, params in dict(self.config.get("observers") or {}).items():
-            observer = self.pm.registry("observers").create(name, self.ctx, params)
-            plugin_name = f"observer:{name}"
-            self.pm.register(observer, name=plugin_name)
-            names.append(plugin_name)
-        return names
+            observer = self.pm.registry("observers").create(name, self.plugin_ctx, params)
+            plugin = self.pm.register(observer, name=f"observer:{name}")
+            stack.callback(self._unregister, plugin)
 
-    def _emit(self, record: IterationRecord) -> None:
-        self.records.append(record)
-        self.pm.hook.dough_after_plan(record=record, ctx=self.ctx)
+    def _unregister(self, name: str | None) -> None:
+        plugin = None if name is None else self.pm.get_plugin(name)
+        if plugin is not None:
+            self.pm.unregister(plugin)
 
-    def _capture(self, sensor: Any) -> Frame:
-        frame: Frame = sensor.capture()
-        self.pm.hook.dough_after_capture(frame=frame, ctx=self.ctx)
-        return frame
+    def _build(self, stack: ExitStack) -> _Devices:
+        ctx = self.ctx
+        sensor = self.pm.create("sensors", self._section("sensor"), ctx)
+        stack.callback(sensor.close)
+        actuator = self.pm.create("actuators", self._section("actuator"), ctx)
+        stack.callback(actuator.close)  # closed before the sensor: the arm stops first
+        rig = self.pm.create("rigs", self._section("rig"), ctx)
+        perception = Perception(rig, PerceptionParams(**dict(self.config.get("perception") or {})))
+        return _Devices(
+            sensor=sensor,
+            actuator=actuator,
+            rig=rig,
+            find_target=self.pm.create("targets", self._section("target"), ctx),
+            perception=perception,
+            policy=self.pm.create(
+                "policies", self._section("policy", DEFAULT_POLICY), self.plugin_ctx
+            ),
+        )
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> RunResult:
-        """Run until a stop condition; observers always see ``dough_run_end``."""
-        cfg = self.config
+        """Run until a stop condition. Teardown always finishes: devices close, then
+        observers see ``dough_run_end`` and are unregistered, even when a step raises."""
         hook = self.pm.hook
-        hook.dough_configure.call_historic(kwargs={"config": cfg})
-        observer_names: list[str] = []
-        sensor = actuator = None
-        stop_reason = "error"
-        try:
-            observer_names = self._observers()
-            sensor = _create(self.pm, "sensors", self.ctx, cfg.get("sensor"))
-            actuator = _create(self.pm, "actuators", self.ctx, cfg.get("actuator"))
-            rig = _create(self.pm, "rigs", self.ctx, cfg.get("rig"))
-            find_target = _create(self.pm, "targets", self.ctx, cfg.get("target"))
-            perception = Perception(rig, PerceptionParams(**dict(cfg.get("perception") or {})))
-            planner = Planner(
-                start=_create(self.pm, "start_points", self.ctx, cfg.get("start_point")),
-                end=_create(self.pm, "end_points", self.ctx, cfg.get("end_point")),
-                shrink=_create(self.pm, "shrink", self.ctx, cfg.get("shrink")),
-                press=PressParams(**dict(cfg.get("press") or {})),
-            )
-            stop_reason = self._loop(sensor, actuator, perception, planner, find_target, rig)
-        except KeyboardInterrupt:
-            stop_reason = "interrupted"
-            raise
-        finally:
-            for device in (actuator, sensor):
-                if device is not None:
-                    device.close()
-            hook.dough_run_end(ctx=self.ctx, records=self.records, stop_reason=stop_reason)
-            for name in observer_names:
-                plugin = self.pm.get_plugin(name)
-                if plugin is not None:
-                    self.pm.unregister(plugin)
-        return RunResult(self.records, stop_reason, self.target, self.ctx.output_dir)
+        with ExitStack() as stack:
+            self._register_observers(stack)
+            stack.callback(self._end)
+            hook.dough_configure(config=self.config)
+            try:
+                devices = self._build(stack)
+                self.stop_reason = self._loop(devices)
+            except KeyboardInterrupt:
+                self.stop_reason = "interrupted"
+                current = self._current
+                if current is not None and current.plan is not None:  # a stroke may be out
+                    self._finish(_replace(current, stop_reason="interrupted"))
+                raise
+        return RunResult(self.records, self.stop_reason, self.target, self.ctx.output_dir)
 
-    def _loop(
-        self,
-        sensor: Any,
-        actuator: Any,
-        perception: Perception,
-        planner: Planner,
-        find_target: Any,
-        rig: Any,
-    ) -> str:
+    def _end(self) -> None:
+        self.pm.hook.dough_run_end(
+            ctx=self.plugin_ctx, records=self.records, stop_reason=self.stop_reason
+        )
+
+    def _finish(self, record: IterationRecord) -> str | None:
+        """Keep the complete record, tell observers; its stop reason, if any."""
+        self._current = None
+        self.records.append(record)
+        self.pm.hook.dough_iteration_end(record=record, ctx=self.plugin_ctx)
+        return record.stop_reason
+
+    def _limit(self, record: IterationRecord) -> str | None:
         cfg = self.config
-        hook = self.pm.hook
-        t_max = float(cfg.get("t_max", 300.0))
-        iou_min = float(cfg.get("iou_min", 1.0))
+        assert record.metrics is not None
         max_rolls = cfg.get("max_rolls")
+        if record.time_s >= float(cfg.get("t_max", 300.0)):
+            return "time limit"
+        if record.metrics.iou >= float(cfg.get("iou_min", 0.95)):
+            return "target IoU reached"
+        if max_rolls is not None and record.iteration >= int(max_rolls):
+            return "max rolls"
+        return None
+
+    def _loop(self, dev: _Devices) -> str:
+        hook = self.pm.hook
+        ctx = self.plugin_ctx
         iteration = 0
         while True:
             try:
-                t = float(actuator.now())
+                t = float(dev.actuator.now())
             except DoughError as exc:  # e.g. the link to a real arm dropped between rolls
                 return f"actuator failed: {exc}"
             record = IterationRecord(iteration, t, None, None, None)
+            self._current = record
             try:
-                frame = self._capture(sensor)
+                frame = dev.sensor.capture()
+                hook.dough_after_capture(frame=frame, ctx=ctx)
                 if self.target is None:
-                    self.target = find_target(frame, rig)
-                    hook.dough_run_start(ctx=self.ctx, target=self.target)
-                obs = perception.observe(frame)
-                metrics = perception.evaluate(obs, self.target)
+                    self.target = dev.find_target(frame, dev.rig)
+                    hook.dough_run_start(ctx=ctx, target=self.target)
+                obs = dev.perception.observe(frame)
+                metrics = dev.perception.evaluate(obs, self.target)
             except PerceptionError as exc:
-                record.error = str(exc)
-                record.stop_reason = f"perception failed: {exc}"
-                self._emit(record)
-                return record.stop_reason
+                failed = f"perception failed: {exc}"
+                return str(self._finish(_replace(record, error=str(exc), stop_reason=failed)))
             except DoughError as exc:
-                record.error = str(exc)
-                record.stop_reason = f"sensor failed: {exc}"
-                self._emit(record)
-                return record.stop_reason
-            record.metrics = metrics
-            hook.dough_after_evaluate(
-                observation=obs, metrics=metrics, target=self.target, ctx=self.ctx
-            )
-            plan = planner.plan(obs, self.target)
-            record.plan = plan
-            record.height_at_s = None if plan is None else plan.start[2]
+                failed = f"sensor failed: {exc}"
+                return str(self._finish(_replace(record, error=str(exc), stop_reason=failed)))
+            record = _replace(record, metrics=metrics)
+            self._current = record
+            hook.dough_after_evaluate(observation=obs, metrics=metrics, target=self.target, ctx=ctx)
 
-            stop = None
-            if t >= t_max:
-                stop = "time limit"
-            elif metrics.iou >= iou_min:
-                stop = "target IoU reached"
-            elif max_rolls is not None and iteration >= int(max_rolls):
-                stop = "max rolls"
-            else:
-                stop = hook.dough_should_stop(record=record, observation=obs, ctx=self.ctx)
-            if stop is None and plan is None:
-                stop = "no plan: the dough covers the target"
-            if stop is None and plan is not None:
-                veto = hook.dough_veto_stroke(stroke=plan.stroke, ctx=self.ctx)
-                if veto is not None:
-                    stop = f"vetoed: {veto}"
+            stop = self._limit(record)
+            if stop is None:
+                stop = hook.dough_should_stop(record=record, observation=obs, ctx=ctx)
             if stop is not None:
-                record.stop_reason = stop
-                self._emit(record)
-                return stop
-            assert plan is not None
-            self._emit(record)
+                return str(self._finish(_replace(record, stop_reason=stop)))
+
+            plan = dev.policy.plan(obs, self.target, tuple(self.records))
+            if plan is None:
+                no_plan = "no plan: the dough covers the target"
+                return str(self._finish(_replace(record, stop_reason=no_plan)))
+            record = _replace(record, plan=plan, height_at_s=plan.start[2])
+            self._current = record
+            hook.dough_after_plan(record=record, ctx=ctx)
+            veto = hook.dough_veto_stroke(stroke=plan.stroke, ctx=ctx)
+            if veto is not None:
+                return str(self._finish(_replace(record, stop_reason=f"vetoed: {veto}")))
+
             try:
-                result = actuator.execute(plan.stroke)
+                result = dev.actuator.execute(plan.stroke)
             except DoughError as exc:
-                record.error = str(exc)
-                record.stop_reason = f"actuator failed: {exc}"
-                return record.stop_reason
-            record.roll = result
-            hook.dough_after_roll(record=record, result=result, ctx=self.ctx)
+                failed = f"actuator failed: {exc}"
+                return str(self._finish(_replace(record, error=str(exc), stop_reason=failed)))
+            record = _replace(record, roll=result)
+            self._current = record
+            hook.dough_after_roll(record=record, result=result, ctx=ctx)
             if not result.ok:
-                record.stop_reason = f"roll failed: {result.reason}"
-                return record.stop_reason
+                failed = f"roll failed: {result.reason}"
+                return str(self._finish(_replace(record, stop_reason=failed)))
+            self._finish(record)
             iteration += 1
+
+
+def _replace(record: IterationRecord, **changes: Any) -> IterationRecord:
+    return dataclasses.replace(record, **changes)
 
 
 def run_episode(

@@ -32,7 +32,7 @@ TEXT_BGR = (255, 255, 255)
 def run_rig(ctx: RunContext) -> Rig:
     """The run's rig calibration, built from its ``rig`` config section."""
     section = ctx.section("rig")
-    rig: Rig = ctx.plugins.registry("rigs").create(str(section.get("name", "")), ctx, section)
+    rig: Rig = ctx.create("rigs", section)
     return rig
 
 

@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
-from dough_framework.types import Observation, Plan, StartChoice, Stroke, Target
-
-StartPolicy = Callable[[Observation, Target], StartChoice | None]
-EndPolicy = Callable[[Observation, Target, StartChoice], tuple[float, float] | None]
-ShrinkPolicy = Callable[[Observation, Target, Callable[[float], float]], Plan | None]
+from dough_framework.protocols import EndPolicy, ShrinkPolicy, StartPolicy
+from dough_framework.types import Observation, Plan, Stroke, Target
+from dough_framework.validation import bounded, check_params
 
 
 @dataclass
@@ -23,7 +20,10 @@ class PressParams:
     """
 
     z_contact: float = 0.06
-    gain: float = 0.4
+    gain: float = bounded(0.4, ge=0.0)
+
+    def __post_init__(self) -> None:
+        check_params(self, "press.")
 
     def z_for(self, height_at_s: float) -> float:
         """Commanded end-effector z for a dough height (m) at the start point."""

@@ -16,17 +16,20 @@ import importlib.util
 import os
 import sys
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from importlib import metadata
 from pathlib import Path
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
 from dough_framework import hookspecs
-from dough_framework.errors import PluginError
+from dough_framework.errors import ConfigError, PluginError
 from dough_framework.registry import KINDS, Entry, Params, Registry
+
+if TYPE_CHECKING:
+    from dough_framework.context import RunContext
 
 ENTRY_POINT_GROUP = "dough_framework"
 ENV_ALLOW = "DOUGH_PLUGINS"
@@ -39,6 +42,9 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "dough_framework.plugins.start_points.dcd",
     "dough_framework.plugins.end_points.rays",
     "dough_framework.plugins.shrink.push",
+    "dough_framework.plugins.shrink.gated",
+    "dough_framework.plugins.policies.heuristic",
+    "dough_framework.plugins.policies.lookahead",
     "dough_framework.plugins.targets.shapes",
     "dough_framework.plugins.rigs",
     "dough_framework.plugins.stops.fragmentation",
@@ -167,8 +173,61 @@ class DoughPluginManager(pluggy.PluginManager):
     def registry(self, kind: str) -> Registry:
         return self.registries[kind]
 
+    def create(self, kind: str, section: Mapping[str, Any] | Params, ctx: RunContext) -> Any:
+        """Build the plugin of ``kind`` that ``section`` names (a config section with
+        ``name``, or the plugin's params dataclass) for the run of ``ctx``."""
+        name, values = _named(kind, section)
+        return self.registries[kind].create(name, ctx, values)
+
+    def params(self, kind: str, section: Mapping[str, Any] | Params) -> Any:
+        """The params dataclass of the plugin of ``kind`` that ``section`` names."""
+        name, values = _named(kind, section)
+        return self.registries[kind].params(name, values)
+
+    def context(
+        self, config: Mapping[str, Any], seed: int, output_dir: Path, devices: bool = True
+    ) -> RunContext:
+        """A run context whose ``create`` builds plugins of this manager (with a fresh
+        device channel unless ``devices`` is False)."""
+        from dough_framework.context import DeviceChannel, RunContext
+
+        return RunContext(
+            config=dict(config),
+            seed=int(seed),
+            output_dir=output_dir,
+            make=self.create,
+            params_of=self.params,
+            plugin_versions=tuple(self.plugin_versions()),
+            channel=DeviceChannel() if devices else None,
+        )
+
+    def plugin_versions(self) -> list[dict[str, str]]:
+        """Kind, name, provider, distribution and version of every registered plugin."""
+        return [
+            {
+                "kind": e.kind,
+                "name": e.name,
+                "provider": e.provider,
+                "distribution": e.distribution,
+                "version": e.version,
+            }
+            for kind in sorted(self.registries)
+            for e in self.registries[kind].entries()
+        ]
+
     def distribution(self, plugin_name: str) -> tuple[str, str]:
         return self._dists.get(plugin_name, ("?", "?"))
+
+
+def _named(
+    kind: str, section: Mapping[str, Any] | Params
+) -> tuple[str, Mapping[str, Any] | Params]:
+    if isinstance(section, Params):
+        return section.name, section
+    name = section.get("name") if isinstance(section, Mapping) else None
+    if not name:
+        raise ConfigError(f"the {KINDS.get(kind, kind)} config has no 'name' to choose a plugin by")
+    return str(name), section
 
 
 def _version(dist: str) -> str:

@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 from dough_framework.errors import ConfigError, PluginError
+from dough_framework.protocols import KIND_PROTOCOLS
+from dough_framework.validation import check_params
 
 if TYPE_CHECKING:
     from dough_framework.context import RunContext
@@ -20,6 +22,7 @@ KINDS: dict[str, str] = {
     "start_points": "start_point",
     "end_points": "end_point",
     "shrink": "shrink",
+    "policies": "policy",
     "sensors": "sensor",
     "actuators": "actuator",
     "targets": "target",
@@ -30,9 +33,13 @@ KINDS: dict[str, str] = {
 
 @dataclass
 class Params:
-    """Base of every plugin's params dataclass; ``name`` selects the plugin."""
+    """Base of every plugin's params dataclass; ``name`` selects the plugin. Its numbers
+    are checked when built: finite, within their declared bounds (``validation``)."""
 
     name: str = ""
+
+    def __post_init__(self) -> None:
+        check_params(self)
 
 
 class Register(Protocol):
@@ -102,9 +109,16 @@ class Registry:
                 f"available: {', '.join(self.names()) or '(none)'}"
             ) from None
 
-    def params(self, name: str, values: Mapping[str, Any] | None = None) -> Any:
-        """The params dataclass of ``name`` filled from ``values`` (unknown keys raise)."""
+    def params(self, name: str, values: Mapping[str, Any] | Params | None = None) -> Any:
+        """The params dataclass of ``name`` filled from ``values`` (unknown keys raise;
+        an instance of the params dataclass is taken as it is)."""
         entry = self.get(name)
+        if isinstance(values, Params):
+            if not isinstance(values, entry.config):
+                raise ConfigError(
+                    f"{name!r} takes {entry.config.__name__}, not {type(values).__name__}"
+                )
+            return values
         values = dict(values or {})
         values.pop("name", None)
         known = {f.name for f in dataclasses.fields(entry.config)}
@@ -116,6 +130,29 @@ class Registry:
             )
         return entry.config(name=name, **values) if "name" in known else entry.config(**values)
 
-    def create(self, name: str, ctx: RunContext, values: Mapping[str, Any] | None = None) -> Any:
-        """Build the implementation ``name`` for a run with params ``values``."""
-        return self.get(name).factory(self.params(name, values), ctx)
+    def create(
+        self, name: str, ctx: RunContext, values: Mapping[str, Any] | Params | None = None
+    ) -> Any:
+        """Build the implementation ``name`` for a run with params ``values`` (a mapping
+        or the params dataclass itself); refuse what is not of the kind's protocol."""
+        entry = self.get(name)
+        made = entry.factory(self.params(name, values), ctx)
+        check_kind(
+            self.kind, made, f"{KINDS.get(self.kind, self.kind)} {name!r} ({entry.provider})"
+        )
+        return made
+
+
+def check_kind(kind: str, value: object, who: str) -> None:
+    """Raise a PluginError naming ``who`` when ``value`` is not of ``kind``'s protocol."""
+    expected = KIND_PROTOCOLS.get(kind)
+    if expected is None:
+        return
+    if isinstance(expected, type):
+        ok = isinstance(value, expected)
+        wanted = f"a {expected.__name__} (dough_framework.protocols)"
+    else:
+        ok = expected(value)
+        wanted = "a callable"
+    if not ok:
+        raise PluginError(f"{who}: the factory returned {type(value).__name__}; expected {wanted}")

@@ -147,12 +147,19 @@ class Stroke:
 
 @dataclass(frozen=True)
 class Plan:
-    """The planner's decision for one iteration: the policy points S and E (z = dough
-    height at S, as logged by the original rig) and the stroke that realises them."""
+    """A policy's decision for one iteration: the policy points S and E (z = dough
+    height at S, as logged by the original rig) and the stroke that realises them.
+
+    ``predicted_iou`` is the IoU a model-based policy expects after the stroke (None
+    when it does not predict); ``estimates`` are the named quantities it estimated on
+    the way (e.g. ``flow_stress_pa``), logged with the iteration.
+    """
 
     start: tuple[float, float, float]
     end: tuple[float, float, float]
     stroke: Stroke
+    predicted_iou: float | None = None
+    estimates: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -166,13 +173,15 @@ class RollResult:
     pin_bottom_z: float | None = None
 
 
-@dataclass
+@dataclass(frozen=True)
 class IterationRecord:
-    """One iteration of the loop, as observers and logs receive it.
+    """One iteration of the loop, as observers and logs receive it (immutable).
 
     Iteration 0 is the state before the first roll. ``plan`` is the stroke planned from
-    this iteration's observation (None when no plan exists); ``stop_reason`` is set on
-    the last record of a run.
+    this iteration's observation (None when the run stopped before planning or no plan
+    exists); ``roll`` what the actuator reported; ``stop_reason`` is set on the last
+    record of a run, ``error`` when something failed. ``dough_iteration_end`` receives
+    the complete record; the phase hooks receive it as far as it got.
     """
 
     iteration: int

@@ -3,6 +3,7 @@ makes bad recordings (dropped messages, other metadata) with the mcap library.""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from pathlib import Path
 
@@ -96,7 +97,7 @@ def context(
     """A run context for hand-driven observers (an empty plugin manager by default)."""
     cfg = dict(CONFIG if config is None else config)
     plugins = pm or DoughPluginManager()
-    return RunContext(config=cfg, seed=int(cfg["seed"]), output_dir=output_dir, plugins=plugins)
+    return plugins.context(cfg, int(cfg["seed"]), output_dir)
 
 
 def drive(
@@ -106,11 +107,12 @@ def drive(
     seed: int = 0,
     after: Callable[[int], None] | None = None,
 ) -> list[IterationRecord]:
-    """Call ``observer``'s hooks through the plugin manager in the kernel's order for
-    ``n`` iterations (the last one stops); ``after(i)`` runs after each iteration."""
+    """Call ``observer``'s hooks in the kernel's order (hookspecs.py) for ``n``
+    iterations (the last one stops before planning); ``after(i)`` runs after each."""
     rng = np.random.default_rng(seed)
-    hook = ctx.plugins.hook
-    ctx.plugins.register(observer, name="observer-under-test")
+    pm = DoughPluginManager()
+    pm.register(observer, name="observer-under-test")
+    hook = pm.hook
     records = []
     for i in range(n):
         f = frame(i, rng)
@@ -121,16 +123,17 @@ def drive(
         rec = record(i, f, rng)
         hook.dough_after_evaluate(observation=obs, metrics=rec.metrics, target=target(), ctx=ctx)
         if i == n - 1:
-            rec.stop_reason = "max rolls"
+            rec = dataclasses.replace(rec, plan=None, height_at_s=None, stop_reason="max rolls")
+        else:
+            hook.dough_after_plan(record=rec, ctx=ctx)
+            roll = RollResult(True, 6.9, press_force_n=4.0 + i, pin_bottom_z=0.01)
+            rec = dataclasses.replace(rec, roll=roll)
+            hook.dough_after_roll(record=rec, result=roll, ctx=ctx)
         records.append(rec)
-        hook.dough_after_plan(record=rec, ctx=ctx)
-        if rec.stop_reason is None:
-            rec.roll = RollResult(True, 6.9, press_force_n=4.0 + i, pin_bottom_z=0.01)
-            hook.dough_after_roll(record=rec, result=rec.roll, ctx=ctx)
+        hook.dough_iteration_end(record=rec, ctx=ctx)
         if after is not None:
             after(i)
     hook.dough_run_end(ctx=ctx, records=records, stop_reason="max rolls")
-    ctx.plugins.unregister(observer)
     return records
 
 

@@ -10,7 +10,6 @@ import pytest
 from dough_framework.plugins.sensors.tactile_fsr import FsrReader
 from fake_fsr_board import FakeBoard
 
-from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.fsr import Divider, adc_to_newtons
 from dough_framework.plugin_manager import build_plugin_manager
@@ -154,7 +153,7 @@ def test_sensor_tactile_fsr_puts_the_force_on_the_camera_frames(
     board: FakeBoard, tmp_path: Path
 ) -> None:
     pm = build_plugin_manager()
-    ctx = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    ctx = pm.context({}, 0, tmp_path)
     board.adc = 700
     board.streaming = True
     sensor = pm.registry("sensors").create(

@@ -47,15 +47,20 @@ def press(h: float) -> float:
 
 
 @pytest.fixture(scope="module")
-def ctx(tmp_path_factory: pytest.TempPathFactory) -> RunContext:
+def pm() -> DoughPluginManager:
     pm = DoughPluginManager()
     for module in MODULES:
         pm.add_plugin(importlib.import_module(module), module, ("dough-framework", "test"))
-    return RunContext(config={}, seed=0, output_dir=tmp_path_factory.mktemp("run"), plugins=pm)
+    return pm
+
+
+@pytest.fixture(scope="module")
+def ctx(pm: DoughPluginManager, tmp_path_factory: pytest.TempPathFactory) -> RunContext:
+    return pm.context({}, 0, tmp_path_factory.mktemp("run"))
 
 
 def make(ctx: RunContext, kind: str, name: str, **values: Any) -> Any:
-    return ctx.plugins.registry(kind).create(name, ctx, values)
+    return ctx.create(kind, {**values, "name": name})
 
 
 def circle_target(radius: float = R_T40, center: np.ndarray = CENTER) -> Target:
@@ -89,14 +94,14 @@ def with_cloud(outline: np.ndarray, cloud: np.ndarray) -> Observation:
 # ------------------------------------------------------------------ registration
 
 
-def test_every_policy_registers_a_hydra_friendly_config(ctx: RunContext) -> None:
+def test_every_policy_registers_a_hydra_friendly_config(pm: DoughPluginManager) -> None:
     expected = {
         "start_points": ["centroid_2d", "centroid_3d", "dcd", "highest_point"],
         "end_points": ["current", "target"],
         "shrink": ["disabled", "forward", "side"],
     }
     for kind, names in expected.items():
-        registry = ctx.plugins.registry(kind)
+        registry = pm.registry(kind)
         assert registry.names() == names
         for entry in registry.entries():
             fields = dataclasses.fields(entry.config)

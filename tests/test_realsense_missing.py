@@ -6,12 +6,12 @@ from __future__ import annotations
 import importlib
 import sys
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import pytest
 
-from dough_framework.context import RunContext
 from dough_framework.errors import HardwareError
+from dough_framework.plugin_manager import DoughPluginManager
 
 
 def test_without_the_sdk_the_sensor_is_registered_and_explains(
@@ -25,7 +25,7 @@ def test_without_the_sdk_the_sensor_is_registered_and_explains(
     module.dough_register_sensors(register=lambda n, f, **kw: registered.setdefault(n, f))
     assert "realsense" in registered
     with pytest.raises(HardwareError) as info:
-        ctx = RunContext(config={}, seed=0, output_dir=Path("."), plugins=cast(Any, None))
+        ctx = DoughPluginManager().context({}, 0, Path("."))
         registered["realsense"](module.RealsenseParams(), ctx)
     message = str(info.value)
     assert message.startswith(

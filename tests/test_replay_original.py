@@ -34,7 +34,7 @@ def imported(tmp_path_factory: pytest.TempPathFactory) -> tuple[Recording, Dough
 
 
 def _ctx(rec: Recording, pm: DoughPluginManager) -> RunContext:
-    return RunContext(rec.config, rec.seed, rec.path.parent, pm)
+    return pm.context(rec.config, rec.seed, rec.path.parent)
 
 
 def test_import_keeps_every_capture(imported: tuple[Recording, DoughPluginManager]) -> None:
@@ -126,3 +126,36 @@ def test_import_command_writes_a_recording(
     assert args.func(args) == 0
     assert "wrote" in capsys.readouterr().out
     assert len(read_recording(tmp_path / "c.mcap").frames) == 13
+
+
+def test_import_publishes_the_rigs_transform_for_its_clouds(
+    imported: tuple[Recording, DoughPluginManager],
+) -> None:
+    """Every /camera/points message has a /tf at its time that places the camera frame
+    in the base frame where the original rig's hand-eye calibration puts it."""
+    from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+    from mcap.reader import make_reader
+    from scipy.spatial.transform import Rotation
+
+    rec, pm = imported
+    frame = rec.frames[0]
+    expected = pm.registry("rigs").create("original", _ctx(rec, pm), rec.config["rig"])
+    to_base = expected.camera(frame).to_base
+    tf_times, point_times = set(), set()
+    with open(rec.path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/tf", "/camera/points"]):
+            if channel.topic == "/camera/points":
+                point_times.add(message.log_time)
+                continue
+            tf_times.add(message.log_time)
+            tf = FrameTransform()
+            tf.ParseFromString(message.data)
+            t, q = tf.translation, tf.rotation
+            assert np.allclose([t.x, t.y, t.z], to_base[:3, 3])
+            rot = Rotation.from_quat([q.x, q.y, q.z, q.w]).as_matrix()
+            assert np.allclose(rot, to_base[:3, :3], atol=1e-9)
+            assert (tf.parent_frame_id, tf.child_frame_id) == (
+                "wx250s/base_link",
+                "camera_color_optical_frame",
+            )
+    assert len(point_times) == 9 and point_times <= tf_times

@@ -39,14 +39,17 @@ def test_report_writes_plot_and_annotated_frames(tmp_path: Path, pm: DoughPlugin
         img = cv2.imread(str(tmp_path / "planned" / f"iter_{rec.iteration:03d}.jpg"))
         assert img is not None and img.shape == f.color.shape
         change = np.abs(img.astype(int) - f.color.astype(int)).sum(axis=2)
-        assert rec.plan is not None
-        s, e = np.round(to_px(rig, np.array([rec.plan.start[:2], rec.plan.end[:2]]), f))
-        on_stroke = [change[int(v), int(u)] for u, v in np.linspace(s, e, 8)]
         outline = np.round(to_px(rig, target().outline, f)).astype(int)
         on_target = [change[v, u] for u, v in outline]
         untouched = change[-40:, :40]  # bottom-left corner: nothing is drawn there
-        assert np.median(on_stroke) > 150 and np.median(on_target) > 150
+        assert np.median(on_target) > 150
         assert np.median(untouched) < 40  # JPEG keeps the frame itself
+        if rec.plan is None:  # the last iteration stops before planning
+            assert rec.stop_reason is not None
+            continue
+        s, e = np.round(to_px(rig, np.array([rec.plan.start[:2], rec.plan.end[:2]]), f))
+        on_stroke = [change[int(v), int(u)] for u, v in np.linspace(s, e, 8)]
+        assert np.median(on_stroke) > 150
 
 
 def test_report_refuses_paths_outside_the_run_folder(

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.kernel import run_episode
 from dough_framework.perception.targets import CircleTargetParams, design_outline
@@ -104,7 +103,7 @@ def test_the_sim_plugins_share_one_world(pm: DoughPluginManager, tmp_path: Path)
         "material": {"name": "plasticine", "flow_stress_pa": 9000.0},
         "target": {"name": "circle", "diameter_in": 4.5},
     }
-    ctx = RunContext(config=config, seed=3, output_dir=tmp_path, plugins=pm)
+    ctx = pm.context(config, 3, tmp_path)
     sensor = pm.registry("sensors").create(
         "sim", ctx, {"grid_size_m": 0.22, "camera": {"enable_noise": False}, "dough": {}}
     )
@@ -122,10 +121,10 @@ def test_the_sim_plugins_share_one_world(pm: DoughPluginManager, tmp_path: Path)
 
 
 def test_bad_sim_params_raise_config_errors(pm: DoughPluginManager, tmp_path: Path) -> None:
-    ctx = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    ctx = pm.context({}, 0, tmp_path)
     with pytest.raises(ConfigError, match="camera"):
         pm.registry("sensors").create("sim", ctx, {"camera": {"focal": 3}})
-    ctx2 = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    ctx2 = pm.context({}, 0, tmp_path)
     sensor = pm.registry("sensors").create("sim", ctx2, {"grid_cell_m": 0.01})
     with pytest.raises(ConfigError, match="grid_cell_m"):
         sensor.capture()

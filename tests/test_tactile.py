@@ -16,7 +16,6 @@ from fake_fsr_board import FakeBoard
 from widowx_helpers import running_bridge
 
 from dough_framework.cli import main
-from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.hardware.fsr import GRAVITY, Divider
@@ -125,7 +124,7 @@ def test_real_path_measures_the_stiffness_under_the_pin(tmp_path: Path) -> None:
     divider = Divider()
     top = PRESS.z_contact + PRESS.dough_height_m  # end-effector z at first contact
     pm = build_plugin_manager()
-    ctx = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    ctx = pm.context({}, 0, tmp_path)
     clock = monotonic_clock(ctx)
     prompts: list[tuple[str, int]] = []
     with running_bridge(time_scale=1.0) as bridge:

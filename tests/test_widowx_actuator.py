@@ -17,7 +17,6 @@ from typing import Any
 import pytest
 from widowx_helpers import ROLL, running_bridge
 
-from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.plugin_manager import build_plugin_manager
 from dough_framework.types import Stroke
@@ -32,7 +31,7 @@ def pm() -> Any:
 
 
 def make(pm: Any, tmp_path: Path, **values: Any) -> Any:
-    ctx = RunContext(config={}, seed=0, output_dir=tmp_path, plugins=pm)
+    ctx = pm.context({}, 0, tmp_path)
     return pm.registry("actuators").create("widowx", ctx, values)
 
 
@@ -103,9 +102,7 @@ def test_the_workspace_box_is_checked_before_sending(pm: Any, tmp_path: Path) ->
 def test_an_unreachable_stroke_is_refused_before_moving(pm: Any, tmp_path: Path) -> None:
     far = Stroke(kind="roll", start=(0.17, 0.0, 0.055), end=(0.62, 0.0, 0.055), yaw=0.0)
     with running_bridge() as bridge:
-        ctx = RunContext(
-            config={"workspace": {"x_max": 1.0}}, seed=0, output_dir=tmp_path, plugins=pm
-        )
+        ctx = pm.context({"workspace": {"x_max": 1.0}}, 0, tmp_path)
         arm = pm.registry("actuators").create("widowx", ctx, {"port": bridge.address[1]})
         commands = bridge.backend.commands
         try:

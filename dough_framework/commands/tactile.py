@@ -96,18 +96,12 @@ def _measure_real(
     args: argparse.Namespace, params: PressTestParams
 ) -> dict[str, list[PressMeasurement]]:
     from dough_framework.config import WorkspaceParams
-    from dough_framework.context import RunContext
     from dough_framework.hardware.clock import monotonic_clock
     from dough_framework.plugin_manager import build_plugin_manager
     from dough_framework.plugins.sensors.tactile_fsr import TactileFsrParams, open_reader
 
     pm = build_plugin_manager()
-    ctx = RunContext(
-        config={"workspace": dataclasses.asdict(WorkspaceParams())},
-        seed=0,
-        output_dir=args.out,
-        plugins=pm,
-    )
+    ctx = pm.context({"workspace": dataclasses.asdict(WorkspaceParams())}, 0, args.out)
     clock = monotonic_clock(ctx)
     fsr = TactileFsrParams(port=args.port, r_ref_ohm=args.r_ref_ohm, v_cc=args.v_cc)
     reader = open_reader(fsr, clock)

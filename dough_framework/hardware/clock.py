@@ -17,5 +17,5 @@ _ORIGIN_KEY = "hardware_clock_origin"
 
 def monotonic_clock(ctx: RunContext) -> Callable[[], float]:
     """Seconds since the first call of this function in the run (``time.monotonic``)."""
-    origin = ctx.shared(_ORIGIN_KEY, time.monotonic)
+    origin = ctx.devices.shared(_ORIGIN_KEY, float, time.monotonic)
     return lambda: time.monotonic() - origin

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
 from dough_framework.errors import ConfigError, PerceptionError
+from dough_framework.protocols import Rig
 from dough_framework.types import BoolArray, FloatArray, Frame
 
 #: Where the original rig's printed target lay on the plate (base frame, metres; the
@@ -55,24 +55,6 @@ ORIGINAL_CLOUD_TO_BASE: tuple[float, ...] = (
 ORIGINAL_Z_CORRECTION: float = 0.005468627771547538
 #: Original rig: camera depth of the plate in the cloud frame (the plate sat at 0.600-0.601).
 ORIGINAL_PLATE_DEPTH: float = 0.6005
-
-
-@runtime_checkable
-class Rig(Protocol):
-    """A calibration of the overhead camera in the robot base frame."""
-
-    def pixel_to_plate(self, uv: npt.ArrayLike, frame: Frame) -> FloatArray:
-        """Base-frame xy ``(N, 2)`` where the pixels ``uv`` ``(N, 2)`` see the plate."""
-        ...
-
-    def plate_to_pixel(self, xy: npt.ArrayLike, frame: Frame) -> FloatArray:
-        """Pixels ``(N, 2)`` (u, v) that see the plate points ``xy`` ``(N, 2)``."""
-        ...
-
-    def cloud_base(self, frame: Frame, pixels: BoolArray | None = None) -> FloatArray:
-        """The frame's raw cloud ``(N, 3)`` in the base frame (before filtering),
-        restricted to points seen through ``pixels`` (an image-sized mask) if given."""
-        ...
 
 
 @dataclass(frozen=True)

@@ -57,8 +57,10 @@ def session(ctx: RunContext, path: str) -> ReplaySession:
     sensor and actuator; read once per run)."""
     if not path:
         raise ConfigError("replay needs the recording to play: sensor.recording=PATH")
-    return ctx.shared(
-        session_key(path), lambda: ReplaySession(read_for_replay(Path(path).expanduser()))
+    return ctx.devices.shared(
+        session_key(path),
+        ReplaySession,
+        lambda: ReplaySession(read_for_replay(Path(path).expanduser())),
     )
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from dough_framework.errors import ConfigError
 from dough_framework.recording import foxglove as fx
+from dough_framework.recording import schemas
 from dough_framework.recording.chunks import COMPRESSIONS, ChunkWriter
 from dough_framework.recording.format import (
     FORMAT_VERSION,
@@ -31,23 +32,14 @@ from dough_framework.recording.format import (
     target_to_json,
     to_ns,
 )
-from dough_framework.types import Frame, IterationRecord, Observation, RollResult, Target
-
-
-def plugin_list(pm: Any) -> list[dict[str, str]]:
-    """Name, kind, provider, distribution and version of every registered plugin."""
-    return [
-        {
-            "kind": e.kind,
-            "name": e.name,
-            "provider": e.provider,
-            "distribution": e.distribution,
-            "version": e.version,
-        }
-        for kind in sorted(pm.registries)
-        for e in pm.registries[kind].entries()
-    ]
-
+from dough_framework.types import (
+    FloatArray,
+    Frame,
+    IterationRecord,
+    Observation,
+    RollResult,
+    Target,
+)
 
 #: zstd level of the chunks: the noisy colour frame costs ~3.5 ms at level 1 and ~5 ms
 #: at the default 3 for 5 % fewer bytes; depth and JSON compress well at any level.
@@ -62,12 +54,24 @@ class RecordingWriter:
 
     ``fsync`` also forces each iteration to disk (survives power loss, not only a
     killed process). ``compression`` is ``"zstd"``, ``"lz4"`` or ``"none"``.
+    ``start_time_ns`` offsets every message time (log, publish and the Foxglove
+    messages' own timestamps) by a real start time, e.g. the Unix time of the run's
+    start, so that viewers show a date instead of 1970; 0 (the default) keeps logical
+    time from 0 and byte-identical files.
     """
 
-    def __init__(self, path: Path, compression: str = "zstd", fsync: bool = False) -> None:
+    def __init__(
+        self, path: Path, compression: str = "zstd", fsync: bool = False, start_time_ns: int = 0
+    ) -> None:
         if compression not in COMPRESSIONS:
             raise ConfigError(f"compression {compression!r} unknown; use zstd, lz4 or none")
+        if start_time_ns < 0:
+            raise ConfigError(
+                f"start_time_ns {start_time_ns} is negative; give 0 (logical time) or the "
+                "Unix time of the run's start in nanoseconds"
+            )
         self.path = path
+        self._t0 = int(start_time_ns)
         self._fsync = fsync
         self._stream: IO[bytes] = open(path, "wb")  # noqa: SIM115 (closed in close())
         self._mcap = ChunkWriter(self._stream, compression, ZSTD_LEVEL)
@@ -81,10 +85,10 @@ class RecordingWriter:
         for topic, name in PROTOBUF_TOPICS.items():
             self._channels[topic] = self._mcap.add_channel(topic, "protobuf", schema_ids[name])
         for topic, name in JSON_TOPICS.items():
-            schema = dumps({"title": name, "type": "object"})
+            schema = dumps(schemas.schema(name))
             sid = self._mcap.add_schema(name, "jsonschema", schema)
             self._channels[topic] = self._mcap.add_channel(topic, "json", sid)
-        self._last_ns = 0
+        self._last_ns = self._t0
         self._tf: tuple[bytes, Any] | None = None  # extrinsic -> its message (mostly fixed)
         self.closed = False
 
@@ -94,15 +98,25 @@ class RecordingWriter:
         self._last_ns = max(self._last_ns, time_ns)
         self._mcap.add_message(self._channels[topic], time_ns, data, time_ns, seq)
 
+    def _ns(self, time_s: float) -> int:
+        """The message time of logical time ``time_s``."""
+        return self._t0 + to_ns(time_s)
+
     def write_json(self, topic: str, value: dict[str, Any], time_s: float) -> None:
         """One JSON message on ``topic`` at logical time ``time_s``."""
-        self._write(topic, dumps(value), to_ns(time_s))
+        self._write(topic, dumps(value), self._ns(time_s))
 
     def write_run(self, seed: int, config: dict[str, Any], plugins: list[dict[str, str]]) -> None:
         """The run header: seed, resolved config, plugins with versions."""
         self.write_json(
             Topic.RUN,
-            {"format_version": FORMAT_VERSION, "seed": seed, "config": config, "plugins": plugins},
+            {
+                "format_version": FORMAT_VERSION,
+                "seed": seed,
+                "config": config,
+                "plugins": plugins,
+                "start_time_ns": self._t0,
+            },
             0.0,
         )
         self.end_chunk()  # a chunk of its own: a records-only reader skips every frame
@@ -110,9 +124,13 @@ class RecordingWriter:
     def write_target(self, target: Target, time_s: float) -> None:
         self.write_json(Topic.TARGET, target_to_json(target), time_s)
 
-    def write_frame(self, frame: Frame, source: str = "") -> None:
-        """Every part of a frame: colour, depth, intrinsics, extrinsic, cloud, tactile."""
-        ns = to_ns(frame.stamp)
+    def write_frame(
+        self, frame: Frame, source: str = "", rig_to_base: FloatArray | None = None
+    ) -> None:
+        """Every part of a frame: colour, depth, intrinsics, extrinsic, cloud, tactile.
+        ``rig_to_base`` is published on ``/tf`` (for viewers) when the frame has no
+        extrinsic of its own: the rig's calibration of imported captures."""
+        ns = self._ns(frame.stamp)
         meta: dict[str, Any] = {
             "index": frame.index,
             "stamp": frame.stamp,
@@ -131,10 +149,11 @@ class RecordingWriter:
         if frame.intrinsics is not None:
             msg = fx.calibration_message(frame.intrinsics, ns)
             self._write(Topic.CALIBRATION, msg.SerializeToString(), ns)
-        if frame.camera_to_base is not None:
-            key = np.ascontiguousarray(frame.camera_to_base, dtype=np.float64).tobytes()
+        to_base = frame.camera_to_base if frame.camera_to_base is not None else rig_to_base
+        if to_base is not None:
+            key = np.ascontiguousarray(to_base, dtype=np.float64).tobytes()
             if self._tf is None or self._tf[0] != key:
-                self._tf = (key, fx.transform_message(frame.camera_to_base, ns))
+                self._tf = (key, fx.transform_message(to_base, ns))
             msg_tf = self._tf[1]
             msg_tf.timestamp.FromNanoseconds(ns)
             self._write(Topic.TF, msg_tf.SerializeToString(), ns)
@@ -144,7 +163,7 @@ class RecordingWriter:
 
     def write_observation(self, obs: Observation) -> None:
         """What perception saw: fragments and outline (JSON), the filtered cloud."""
-        ns = to_ns(obs.stamp)
+        ns = self._ns(obs.stamp)
         self.write_json(
             Topic.OBSERVATION,
             {

@@ -1,7 +1,8 @@
 """The simulated rig: dough height field, material physics, camera, arm and a clock.
 
 One :class:`SimWorld` per run is shared by the ``sim`` sensor (which looks at it) and
-the ``sim`` actuator (which rolls the dough in it) through ``ctx.shared("sim_world")``
+the ``sim`` actuator (which rolls the dough in it) through the run's device channel
+(``ctx.devices``)
 (:func:`shared_world`). Each plugin attaches its own params (:meth:`SimWorld.attach_scene`
 from the sensor, :meth:`SimWorld.attach_arm` from the actuator); the world is built on
 first use, with the defaults of whatever was not attached. The clock only moves when a
@@ -36,6 +37,7 @@ from dough_framework.sim.materials import MaterialParams, load_material
 from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring
 from dough_framework.types import FloatArray, Frame, RollResult, Stroke
+from dough_framework.validation import bounded, check_params
 
 #: Wall angle of the moulded cylinder on the grid (a height field has no vertical
 #: walls; every material, moulded sand included, holds its moulded shape until rolled).
@@ -47,11 +49,14 @@ class SceneParams:
     """What the sensor side of the simulated rig owns: the plate grid, the moulded
     dough, the camera, and whether the parked pin is drawn."""
 
-    grid_cell_m: float = 0.001
-    grid_size_m: float = 0.24
+    grid_cell_m: float = bounded(0.001, gt=0.0, le=0.002)
+    grid_size_m: float = bounded(0.24, gt=0.0, le=1.0)
     dough: InitialShape = field(default_factory=InitialShape)
     camera: CameraParams = field(default_factory=CameraParams)
     show_pin: bool = True
+
+    def __post_init__(self) -> None:
+        check_params(self, "sensor.")
 
 
 @dataclass
@@ -66,15 +71,18 @@ class ArmParams:
     one had both (docs/SIMULATOR.md, "Positioning errors").
     """
 
-    stiffness_n_per_m: float = ArmSpring.stiffness_n_per_m
-    force_cap_n: float = ArmSpring.force_cap_n
+    stiffness_n_per_m: float = bounded(ArmSpring.stiffness_n_per_m, gt=0.0)
+    force_cap_n: float = bounded(ArmSpring.force_cap_n, gt=0.0)
     contact_ee_z: float = ArmSpring.contact_ee_z
-    pin_radius_m: float = Pin.radius
-    pin_length_m: float = Pin.length
-    pin_end_radius_m: float = Pin.end_radius
+    pin_radius_m: float = bounded(Pin.radius, gt=0.0)
+    pin_length_m: float = bounded(Pin.length, gt=0.0)
+    pin_end_radius_m: float = bounded(Pin.end_radius, ge=0.0)
     timing: MotionTiming = field(default_factory=MotionTiming)
-    calibration_error_m: float = 0.0
-    repeatability_m: float = 0.0
+    calibration_error_m: float = bounded(0.0, ge=0.0)
+    repeatability_m: float = bounded(0.0, ge=0.0)
+
+    def __post_init__(self) -> None:
+        check_params(self, "actuator.")
 
 
 def _dataclass_from(kind: type, values: Any, what: str) -> Any:
@@ -257,7 +265,7 @@ def printed_outline_for(ctx: RunContext) -> FloatArray | None:
     section = dict(ctx.config.get("target") or {})
     if not section.get("name"):
         return None
-    params = ctx.plugins.registry("targets").params(str(section["name"]), section)
+    params = ctx.params("targets", section)
     try:
         return design_outline(params)
     except TypeError:
@@ -279,7 +287,7 @@ def shared_world(ctx: RunContext) -> SimWorld:
             ctx.rng("sim_initial"),
         )
 
-    return ctx.shared("sim_world", make)
+    return ctx.devices.shared("sim_world", SimWorld, make)
 
 
 def scene_from(values: dict[str, Any]) -> SceneParams:

@@ -5,7 +5,8 @@ The captures folder holds ``targets/*.png`` (printed target circles, no dough) a
 cloud, N x 3 metres in the camera depth-optical frame). Every capture becomes one
 frame (targets first, then dough, each sorted by name) with its file name as the
 frame's source; the stored config selects the ``original`` rig, whose affine pixel map
-and hand-eye transform interpret these frames. Clouds are read with
+and hand-eye transform interpret these frames (the transform is also written on
+``/tf``, so that viewers place the clouds). Clouds are read with
 ``allow_pickle=False``: nothing in the captures is executed.
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 
 from dough_framework.errors import RecordingError
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.recording.writer import RecordingWriter, plugin_list
+from dough_framework.recording.writer import RecordingWriter
 from dough_framework.types import FloatArray, Frame
 
 #: Sub-folders of a captures folder.
@@ -83,10 +84,15 @@ def import_original(
     pm = pm or build_plugin_manager()
     config = import_config(pm)
     out.parent.mkdir(parents=True, exist_ok=True)
+    seed = int(config.get("seed", 0))
+    rig = pm.registry("rigs").create(
+        config["rig"]["name"], pm.context(config, seed, out.parent), config["rig"]
+    )
     writer = RecordingWriter(out)
-    writer.write_run(int(config.get("seed", 0)), config, plugin_list(pm))
+    writer.write_run(seed, config, pm.plugin_versions())
     for source, frame in frames:
-        writer.write_frame(frame, source=source)
+        # the rig's hand-eye transform on /tf, so viewers place /camera/points
+        writer.write_frame(frame, source=source, rig_to_base=rig.camera(frame).to_base)
         writer.end_chunk()
     writer.close("imported", 0)
     return out

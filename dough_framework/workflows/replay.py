@@ -15,9 +15,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from omegaconf import DictConfig, OmegaConf
+
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import RecordingError
+from dough_framework.config import RunParams
+from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.kernel import Kernel, RunResult
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.reader import Recording
@@ -33,11 +36,15 @@ from dough_framework.recording.replay_session import (
     session_key,
 )
 from dough_framework.registry import KINDS
+from dough_framework.sim.materials import MaterialParams
 from dough_framework.types import Frame
+from dough_framework.validation import typed_node
 
 #: Config sections that name a plugin replay uses as recorded (sensor, actuator and
 #: observers are replaced).
 _POLICY_SECTIONS = ("start_point", "end_point", "shrink", "target", "rig")
+#: Config sections replay replaces (their stored values are not checked).
+_REPLACED = ("sensor", "actuator", "observers")
 
 
 # ------------------------------------------------------------------ config
@@ -52,8 +59,10 @@ def _walk(value: Any, where: str) -> Iterator[tuple[str, Any, Any]]:
 
 
 def check_stored_config(config: dict[str, Any], pm: DoughPluginManager, path: Path) -> None:
-    """Refuse a stored config that could name code: Hydra/OmegaConf special keys
-    (``_target_`` and the like), interpolations, or plugins that are not registered."""
+    """Refuse a stored config that could name code (Hydra/OmegaConf special keys such as
+    ``_target_``, interpolations, plugins that are not registered) or that is not a
+    run config (no ``seed``; an unknown key, a wrong type or a number out of range in a
+    section replay uses), with one RecordingError naming the key."""
     for where, key, value in _walk(config, ""):
         if isinstance(key, str) and key.startswith("_") and key.endswith("_"):
             raise RecordingError(
@@ -75,6 +84,26 @@ def check_stored_config(config: dict[str, Any], pm: DoughPluginManager, path: Pa
                 f"{path}: stored config names {section} {name!r}, which is not a registered "
                 f"plugin (available: {', '.join(registry.names()) or 'none'})"
             )
+    if "seed" not in config:
+        raise RecordingError(f"{path}: stored config has no 'seed'; the recording was edited")
+    try:
+        replayed = {k: v for k, v in config.items() if k not in _REPLACED}
+        typed_node(_stored_schema(config, pm), replayed)
+    except ConfigError as exc:
+        raise RecordingError(f"{path}: stored config: {exc}") from None
+
+
+def _stored_schema(config: dict[str, Any], pm: DoughPluginManager) -> DictConfig:
+    """The typed schema of ``config``: the run's, each plugin section's params dataclass
+    (by the name it holds) and the material's."""
+    schema = OmegaConf.structured(RunParams)
+    for kind, group in KINDS.items():
+        section = config.get(group)
+        name = section.get("name") if isinstance(section, dict) else None
+        if group not in _REPLACED and isinstance(name, str) and name in pm.registry(kind).names():
+            schema[group] = OmegaConf.structured(pm.registry(kind).get(name).config)
+    schema.material = OmegaConf.structured(MaterialParams)
+    return schema
 
 
 def replay_config(recording: Recording, pm: DoughPluginManager) -> dict[str, Any]:
@@ -143,7 +172,9 @@ def _run(
     """The kernel's run of ``config`` with the replay session of the already read
     ``recording`` in place (the file is read once)."""
     kernel = Kernel(config, output_dir, pm)
-    kernel.ctx.shared(session_key(recording.path), lambda: ReplaySession(recording))
+    kernel.ctx.devices.shared(
+        session_key(recording.path), ReplaySession, lambda: ReplaySession(recording)
+    )
     return kernel.run()
 
 

@@ -18,12 +18,12 @@ import numpy as np
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
 from dough_framework.geometry import ray_polygon_distances, unit_directions
+from dough_framework.protocols import EndPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import FloatArray, Observation, StartChoice, Target
+from dough_framework.validation import bounded
 
-EndPolicy = Callable[[Observation, Target, StartChoice], tuple[float, float] | None]
 TIE_M = 1e-9
 
 
@@ -32,7 +32,7 @@ class RaysParams(Params):
     """``n_rays``: candidate directions, evenly spaced over 360 degrees."""
 
     name: str = ""
-    n_rays: int = 72
+    n_rays: int = bounded(72, ge=1, le=3600)
 
 
 @dataclass
@@ -64,8 +64,6 @@ def make_rays(on_target: bool) -> Callable[[RaysParams, RunContext], EndPolicy]:
     """A factory for the ``target`` (E on the target outline) or ``current`` variant."""
 
     def factory(params: RaysParams, ctx: RunContext) -> EndPolicy:
-        if params.n_rays < 1:
-            raise ConfigError(f"end_point {params.name}: n_rays must be >= 1, got {params.n_rays}")
         candidates = unit_directions(params.n_rays)
 
         def end(obs: Observation, target: Target, start: StartChoice) -> tuple[float, float] | None:

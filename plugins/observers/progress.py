@@ -47,7 +47,7 @@ class Progress:
         self.stream = stream
 
     @hookimpl
-    def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
+    def dough_iteration_end(self, record: IterationRecord, ctx: RunContext) -> None:
         print(format_record(record), file=self.stream, flush=True)
 
     @hookimpl

@@ -3,15 +3,15 @@
 Everything the run saw and did goes to ``<output_dir>/<file>`` (see
 dough_framework/recording/writer.py). Encoding, compression and writing happen in order on
 one worker thread, so the loop does not wait for them: an iteration's frame is
-compressed while perception and planning run. When the roll has ended the
-hook waits until the iteration is in the file, so a killed run leaves every completed
-iteration readable. Alongside, ``<output_dir>/<csv>`` is the original rig's per-run log
-(dough_framework/recording/csv_log.py).
+compressed while perception and planning run. At ``dough_iteration_end`` (the
+complete record) the hook writes the records and the roll, waits until the iteration
+is in the file, and only then adds its row to ``<output_dir>/<csv>``, the original rig's
+per-run log (dough_framework/recording/csv_log.py): a killed run leaves every completed
+iteration readable, and the log never holds an iteration that the recording lacks.
 """
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -21,20 +21,24 @@ from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.recording.csv_log import LogWriter, log_params
-from dough_framework.recording.writer import RecordingWriter, plugin_list
+from dough_framework.recording.writer import RecordingWriter
 from dough_framework.registry import Params, Register
-from dough_framework.types import Frame, IterationRecord, Metrics, Observation, RollResult, Target
+from dough_framework.types import Frame, IterationRecord, Metrics, Observation, Target
 
 
 @dataclass
 class RecorderParams(Params):
     """``file``: recording name in the run folder; ``csv``: log name ("" for none);
-    ``compression``: zstd, lz4 or none; ``fsync``: force each iteration to disk."""
+    ``compression``: zstd, lz4 or none; ``fsync``: force each iteration to disk;
+    ``start_time_ns``: offset of every message time, e.g. the Unix time of the start
+    (``$(date +%s%N)``) so that viewers show the date; 0 keeps logical time from 0 and
+    byte-identical recordings."""
 
     file: str = "recording.mcap"
     csv: str = "log.csv"
     compression: str = "zstd"
     fsync: bool = False
+    start_time_ns: int = 0
 
 
 class Recorder:
@@ -44,9 +48,12 @@ class Recorder:
         if not params.file or "/" in params.file:
             raise ConfigError(f"recorder file {params.file!r} must be a plain file name")
         self.writer = RecordingWriter(
-            ctx.output_dir / params.file, compression=params.compression, fsync=params.fsync
+            ctx.output_dir / params.file,
+            compression=params.compression,
+            fsync=params.fsync,
+            start_time_ns=params.start_time_ns,
         )
-        self.writer.write_run(ctx.seed, ctx.config, plugin_list(ctx.plugins))
+        self.writer.write_run(ctx.seed, ctx.config, list(ctx.plugin_versions))
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dough-recorder")
         self._pending: list[Future[None]] = []
         self._csv_path = ctx.output_dir / params.csv if params.csv else None
@@ -87,23 +94,16 @@ class Recorder:
         self._later(self.writer.write_observation, observation)
 
     @hookimpl
-    def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
-        # a copy: the kernel fills in the roll and a late stop reason afterwards
-        self._later(self.writer.write_record, dataclasses.replace(record), self._frame_index)
+    def dough_iteration_end(self, record: IterationRecord, ctx: RunContext) -> None:
+        self._later(self.writer.write_record, record, self._frame_index)
+        if record.roll is not None:
+            self._later(self.writer.write_roll, record, record.roll)
         self._later(self.writer.end_chunk)
+        self._wait()
+        # only now the CSV row: the log never holds an iteration the recording lacks
         self._open_log(None)
         if self._log is not None:
             self._log.write(record)
-        if record.stop_reason is not None:
-            self._wait()
-
-    @hookimpl
-    def dough_after_roll(
-        self, record: IterationRecord, result: RollResult, ctx: RunContext
-    ) -> None:
-        self._later(self.writer.write_roll, dataclasses.replace(record), result)
-        self._later(self.writer.end_chunk)
-        self._wait()
 
     @hookimpl
     def dough_run_end(

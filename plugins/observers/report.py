@@ -87,7 +87,7 @@ class Report:
         self._observation = observation
 
     @hookimpl
-    def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
+    def dough_iteration_end(self, record: IterationRecord, ctx: RunContext) -> None:
         if self.frames_dir is None or self._frame is None:
             return
         img = annotate_plan(

@@ -136,7 +136,7 @@ class RerunViewer:
         self.rec.log("metrics/max_height_mm", rr.Scalars(metrics.max_height * 1e3))
 
     @hookimpl
-    def dough_after_plan(self, record: IterationRecord, ctx: RunContext) -> None:
+    def dough_iteration_end(self, record: IterationRecord, ctx: RunContext) -> None:
         import rerun as rr
 
         self._time(record.time_s)

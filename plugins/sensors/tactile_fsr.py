@@ -340,7 +340,7 @@ def make_tactile_fsr(params: TactileFsrParams, ctx: RunContext) -> TactileCamera
     """The camera ``params.camera`` with the FSR force in every frame."""
     if params.camera == params.name:
         raise ConfigError("tactile_fsr: sensor.camera must name a camera sensor, e.g. realsense")
-    camera = ctx.plugins.registry("sensors").create(params.camera, ctx, params.camera_params)
+    camera = ctx.create("sensors", {**params.camera_params, "name": params.camera})
     try:
         reader = open_reader(params, monotonic_clock(ctx))
     except BaseException:

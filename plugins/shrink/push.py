@@ -19,12 +19,11 @@ import numpy as np
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
 from dough_framework.geometry import ray_polygon_distance, signed_distance
+from dough_framework.protocols import ShrinkPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import ActionKind, Observation, Plan, Stroke, Target
-
-ShrinkPolicy = Callable[[Observation, Target, Callable[[float], float]], Plan | None]
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -36,15 +35,15 @@ class ShrinkParams(Params):
     (Forward-Shrink: 10 mm; Side-Shrink: 29.5 mm, the end face 1 mm ahead of F)."""
 
     name: str = "forward"
-    tolerance_m: float = 0.004
-    end_inset_m: float = 0.004
-    pin_offset_m: float = 0.010
+    tolerance_m: float = bounded(0.004, ge=0.0)
+    end_inset_m: float = bounded(0.004, ge=0.0)
+    pin_offset_m: float = bounded(0.010, ge=0.0)
 
 
 @dataclass
 class SideShrinkParams(ShrinkParams):
     name: str = "side"
-    pin_offset_m: float = 0.0295
+    pin_offset_m: float = bounded(0.0295, ge=0.0)
 
 
 @dataclass
@@ -67,11 +66,6 @@ def make_push(
     """A factory for one shrink variant (the stroke kind and the pin orientation)."""
 
     def factory(params: ShrinkParams, ctx: RunContext) -> ShrinkPolicy:
-        if min(params.tolerance_m, params.end_inset_m, params.pin_offset_m) < 0.0:
-            raise ConfigError(
-                f"shrink {params.name}: tolerance_m, end_inset_m and pin_offset_m must be >= 0"
-            )
-
         def shrink(
             obs: Observation, target: Target, press: Callable[[float], float]
         ) -> Plan | None:

@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
 from dough_framework.geometry import polygon_area, polygon_centroid
 from dough_framework.perception.metrics import height_at
+from dough_framework.protocols import StartPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import Observation, StartChoice, Target
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -19,15 +19,11 @@ class Centroid2DParams(Params):
     """``k``: cloud points (nearest in xy) whose mean z is the height at S (paper: 3)."""
 
     name: str = "centroid_2d"
-    k: int = 3
+    k: int = bounded(3, ge=1)
 
 
-def make_centroid_2d(
-    params: Centroid2DParams, ctx: RunContext
-) -> Callable[[Observation, Target], StartChoice | None]:
+def make_centroid_2d(params: Centroid2DParams, ctx: RunContext) -> StartPolicy:
     """S = area centroid of the largest fragment's outline; z = mean z of its k-NN."""
-    if params.k < 1:
-        raise ConfigError(f"start_point centroid_2d: k must be >= 1, got {params.k}")
 
     def start(obs: Observation, target: Target) -> StartChoice | None:
         if len(obs.outline) < 3 or len(obs.cloud) == 0 or polygon_area(obs.outline) <= 0.0:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,8 +9,10 @@ import numpy as np
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
+from dough_framework.protocols import StartPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import FloatArray, Observation, StartChoice, Target
+from dough_framework.validation import bounded
 
 WEIGHTINGS = ("column", "point")
 
@@ -32,7 +33,7 @@ class Centroid3DParams(Params):
 
     name: str = "centroid_3d"
     weighting: str = "column"
-    cell_m: float = 0.003
+    cell_m: float = bounded(0.003, ge=1e-4)
 
 
 def column_heights(cloud: FloatArray, cell: float) -> tuple[FloatArray, FloatArray]:
@@ -53,17 +54,13 @@ def column_heights(cloud: FloatArray, cell: float) -> tuple[FloatArray, FloatArr
     return xy, np.maximum(top, 0.0)
 
 
-def make_centroid_3d(
-    params: Centroid3DParams, ctx: RunContext
-) -> Callable[[Observation, Target], StartChoice | None]:
+def make_centroid_3d(params: Centroid3DParams, ctx: RunContext) -> StartPolicy:
     """S = centre of mass of the dough (constant density), see ``Centroid3DParams``."""
     if params.weighting not in WEIGHTINGS:
         raise ConfigError(
             f"start_point centroid_3d: weighting {params.weighting!r} is unknown; "
             f"use one of {', '.join(WEIGHTINGS)}"
         )
-    if not params.cell_m > 0.0:
-        raise ConfigError(f"start_point centroid_3d: cell_m must be > 0, got {params.cell_m}")
 
     def start(obs: Observation, target: Target) -> StartChoice | None:
         if len(obs.cloud) == 0:

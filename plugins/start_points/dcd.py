@@ -16,10 +16,10 @@ from scipy.spatial import cKDTree
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.dcd import dcd
-from dough_framework.errors import ConfigError
 from dough_framework.geometry import equivalent_radius, fill_polygon
 from dough_framework.registry import Params, Register
 from dough_framework.types import FloatArray, Observation, StartChoice, Target
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -31,9 +31,9 @@ class DCDStartParams(Params):
     densities are comparable."""
 
     name: str = "dcd"
-    alpha: float = 1000.0
-    spacing_m: float = 0.0015
-    scale_m: float | None = None
+    alpha: float = bounded(1000.0, gt=0.0)
+    spacing_m: float = bounded(0.0015, ge=1e-4)
+    scale_m: float | None = bounded(None, gt=0.0)
 
 
 class DCDStart:
@@ -77,13 +77,6 @@ class DCDStart:
 
 def make_dcd(params: DCDStartParams, ctx: RunContext) -> DCDStart:
     """S = cloud point of largest DCD xy gradient; direction = its descent direction."""
-    if not (params.alpha > 0.0 and params.spacing_m > 0.0):
-        raise ConfigError(
-            f"start_point dcd: alpha and spacing_m must be > 0, got alpha={params.alpha}, "
-            f"spacing_m={params.spacing_m}"
-        )
-    if params.scale_m is not None and not params.scale_m > 0.0:
-        raise ConfigError(f"start_point dcd: scale_m must be > 0 or null, got {params.scale_m}")
     return DCDStart(params)
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -10,9 +9,10 @@ from scipy.spatial import cKDTree
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
+from dough_framework.protocols import StartPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import FloatArray, Observation, StartChoice, Target
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -26,8 +26,8 @@ class HighestPointParams(Params):
     point."""
 
     name: str = "highest_point"
-    neighbours: int = 9
-    plateau_m: float = 0.0005
+    neighbours: int = bounded(9, ge=1)
+    plateau_m: float = bounded(0.0005, ge=0.0)
 
 
 def smoothed_heights(cloud: FloatArray, neighbours: int) -> FloatArray:
@@ -39,15 +39,8 @@ def smoothed_heights(cloud: FloatArray, neighbours: int) -> FloatArray:
     return np.asarray(np.median(cloud[idx, 2], axis=1))
 
 
-def make_highest_point(
-    params: HighestPointParams, ctx: RunContext
-) -> Callable[[Observation, Target], StartChoice | None]:
+def make_highest_point(params: HighestPointParams, ctx: RunContext) -> StartPolicy:
     """S = highest point of the filtered cloud (median height over xy neighbours)."""
-    if params.neighbours < 1 or params.plateau_m < 0.0:
-        raise ConfigError(
-            "start_point highest_point: need neighbours >= 1 and plateau_m >= 0, got "
-            f"neighbours={params.neighbours}, plateau_m={params.plateau_m}"
-        )
 
     def start(obs: Observation, target: Target) -> StartChoice | None:
         if len(obs.cloud) == 0:

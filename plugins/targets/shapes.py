@@ -4,12 +4,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.perception.rig import Rig
 from dough_framework.perception.targets import (
     CircleTargetParams,
     EllipseTargetParams,
@@ -19,31 +16,29 @@ from dough_framework.perception.targets import (
     find_ellipse,
     find_mask,
 )
+from dough_framework.protocols import TargetFinder
 from dough_framework.registry import Register
-from dough_framework.types import Frame, Target
-
-FindTarget = Callable[[Frame, Rig], Target]
 
 
 def _perception(ctx: RunContext) -> PerceptionParams:
     return PerceptionParams(**ctx.section("perception"))
 
 
-def make_circle(params: CircleTargetParams, ctx: RunContext) -> FindTarget:
+def make_circle(params: CircleTargetParams, ctx: RunContext) -> TargetFinder:
     """Printed circle: HoughCircles (largest) or the designed circle."""
     design_outline(params)  # validates the design before the run starts
     pp = _perception(ctx)
     return lambda frame, rig: find_circle(frame, rig, params, pp)
 
 
-def make_ellipse(params: EllipseTargetParams, ctx: RunContext) -> FindTarget:
+def make_ellipse(params: EllipseTargetParams, ctx: RunContext) -> TargetFinder:
     """Printed ellipse: fitEllipse on the printed outline, or the designed ellipse."""
     design_outline(params)
     pp = _perception(ctx)
     return lambda frame, rig: find_ellipse(frame, rig, params, pp)
 
 
-def make_mask(params: MaskTargetParams, ctx: RunContext) -> FindTarget:
+def make_mask(params: MaskTargetParams, ctx: RunContext) -> TargetFinder:
     """A shape from a mask image, placed on the plate by config."""
     outline = design_outline(params)
     return lambda frame, rig: find_mask(frame, rig, outline, params)

@@ -6,13 +6,13 @@ retrace the same line. Select it with ``dough run start_point=jittered_highest``
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
+from dough_framework.protocols import StartPolicy
 from dough_framework.registry import Params, Register
 from dough_framework.types import Observation, StartChoice, Target
 
@@ -24,9 +24,7 @@ class JitteredHighestParams(Params):
     sigma_m: float = 0.003
 
 
-def make_jittered_highest(
-    params: JitteredHighestParams, ctx: RunContext
-) -> Callable[[Observation, Target], StartChoice | None]:
+def make_jittered_highest(params: JitteredHighestParams, ctx: RunContext) -> StartPolicy:
     """Highest point of the dough cloud plus Gaussian xy noise."""
     rng = ctx.rng("jittered_highest")
 
