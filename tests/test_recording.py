@@ -69,6 +69,41 @@ def test_same_content_gives_identical_bytes(tmp_path: Path, recorded: tuple[Path
     assert other.read_bytes() != recorded[0].read_bytes()
 
 
+def test_start_time_offsets_every_message_time(tmp_path: Path, recorded: tuple[Path, list]) -> None:
+    """``start_time_ns`` moves every log time and every Foxglove timestamp by the same
+    amount (viewers then show the date) and changes nothing that is read back."""
+    from mcap.reader import make_reader
+
+    from dough_framework.recording import foxglove as fx
+
+    start = 1_765_951_200_000_000_000  # 2025-12-17 06:00 UTC
+    ctx = context(tmp_path)
+    drive(Recorder(RecorderParams(name="recorder", start_time_ns=start), ctx), ctx, N)
+    shifted = tmp_path / "recording.mcap"
+
+    def times(path: Path) -> list[tuple[str, int, int | None]]:
+        out = []
+        with open(path, "rb") as f:
+            for schema, channel, message in make_reader(f).iter_messages():
+                stamp = None
+                if schema is not None and schema.encoding == "protobuf":
+                    decoded = fx.SCHEMAS[schema.name]()
+                    decoded.ParseFromString(message.data)
+                    stamp = decoded.timestamp.ToNanoseconds()
+                out.append((channel.topic, message.log_time, stamp))
+        return out
+
+    base, moved = times(recorded[0]), times(shifted)
+    assert [t for t, _, _ in moved] == [t for t, _, _ in base]
+    assert all(m[1] == b[1] + start for m, b in zip(moved, base, strict=True))
+    assert all(m[2] == b[2] + start for m, b in zip(moved, base, strict=True) if b[2] is not None)
+    got, want = read_recording(shifted), read_recording(recorded[0])
+    assert [asdict(r) for r in got.records] == [asdict(r) for r in want.records]
+    assert got.start_time_ns == start and want.start_time_ns == 0
+    with pytest.raises(ConfigError, match="start_time_ns -1 is negative"):
+        Recorder(RecorderParams(name="recorder", start_time_ns=-1), context(tmp_path / "x"))
+
+
 def test_csv_log_reads_back_in_the_original_format(recorded: tuple[Path, list]) -> None:
     path, records = recorded
     log = read_log(path.parent / "log.csv")

@@ -1,5 +1,5 @@
 """A real `dough run` killed mid-way (SIGKILL, SIGINT) leaves a recording whose completed
-iterations read back and replay without divergence."""
+iterations read back and replay without divergence, and a CSV log that agrees with it."""
 
 from __future__ import annotations
 
@@ -11,8 +11,11 @@ import time
 import warnings
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from dough_framework.errors import RecordingError
+from dough_framework.recording.csv_log import LogError, read_log
 from dough_framework.recording.reader import RecordingWarning, read_recording
 from dough_framework.workflows.replay import check_replay
 
@@ -28,7 +31,8 @@ def start_run(folder: Path) -> subprocess.Popen[bytes]:
 
 
 def wait_for_rows(folder: Path, rows: int, proc: subprocess.Popen[bytes]) -> None:
-    """Until log.csv has ``rows`` iteration rows (each written when its plan is)."""
+    """Until log.csv has ``rows`` iteration rows (each written when the recording holds
+    its iteration)."""
     deadline = time.monotonic() + 120
     log = folder / "log.csv"
     while time.monotonic() < deadline:
@@ -61,3 +65,61 @@ def test_interrupted_run_keeps_completed_iterations(tmp_path: Path, sig: signal.
         warnings.simplefilter("ignore", RecordingWarning)
         report = check_replay(tmp_path / "recording.mcap")
     assert not report.divergences, "\n".join(map(str, report.divergences))
+
+
+KILLS = 8  # runs killed at seeded random moments
+
+
+def csv_rows(folder: Path) -> list[tuple[float, ...]]:
+    """(iteration, time, pixel IoU, max height) of every row of log.csv (none when the
+    run died before writing it)."""
+    try:
+        log = read_log(folder / "log.csv")
+    except LogError:
+        return []
+    return list(zip(log.iteration, log.time_s, log.iou, log.max_height_m, strict=True))
+
+
+def recorded_rows(folder: Path) -> list[tuple[float, ...]]:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RecordingWarning)
+            rec = read_recording(folder / "recording.mcap", frames=False, observations=False)
+    except RecordingError:  # killed before the run header was written
+        return []
+    return [
+        (r.iteration, r.time_s, r.metrics.iou_px, r.metrics.max_height)
+        for r in rec.records
+        if r.metrics is not None
+    ]
+
+
+@pytest.mark.slow
+def test_sigkill_at_random_moments_leaves_log_and_recording_in_agreement(
+    tmp_path: Path,
+) -> None:
+    """The CSV row of an iteration is written once the recording holds it, so after a
+    kill the log has exactly the recording's iterations, or one fewer when the kill
+    fell between the two writes (microseconds; at most once in the whole test)."""
+    rng = np.random.default_rng(16)
+    behind = 0
+    kept = []
+    for k in range(KILLS):
+        folder = tmp_path / f"kill{k}"
+        proc = start_run(folder)
+        wait_for_rows(folder, int(rng.integers(0, 4)), proc)
+        if k % 2:  # anywhere in an iteration (~0.1 s)
+            time.sleep(float(rng.uniform(0.0, 0.3)))
+        else:  # the moment a row reaches the log: the sharpest test of the order
+            log = folder / "log.csv"
+            size = log.stat().st_size
+            while log.stat().st_size == size and proc.poll() is None:
+                time.sleep(0.0002)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=60)
+        logged, recorded = csv_rows(folder), recorded_rows(folder)
+        assert recorded[: len(logged)] == logged, f"kill {k}: the log has what was not recorded"
+        assert len(recorded) - len(logged) in (0, 1), f"kill {k}"
+        behind += len(recorded) - len(logged)
+        kept.append(len(recorded))
+    assert behind <= 1 and max(kept) >= 1

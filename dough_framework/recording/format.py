@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from typing import Any, get_args
 
 import numpy as np
@@ -93,9 +94,29 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"{type(value).__name__} is not JSON data")
 
 
+def _finite(value: Any) -> Any:
+    """``value`` with every NaN or infinity replaced by None."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [_finite(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def dumps(value: Any) -> bytes:
-    """Canonical JSON bytes (sorted keys, numpy values as plain numbers)."""
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_plain).encode()
+    """Canonical JSON bytes (sorted keys, numpy values as plain numbers, NaN and
+    infinities as null: JSON has neither, and viewers refuse them)."""
+    try:
+        text = json.dumps(
+            value, sort_keys=True, separators=(",", ":"), default=_plain, allow_nan=False
+        )
+    except ValueError:  # a non-finite float somewhere (rare): the slow path
+        text = json.dumps(_finite(value), sort_keys=True, separators=(",", ":"), default=_plain)
+    return text.encode()
 
 
 # ------------------------------------------------------------------ JSON <-> types
@@ -107,6 +128,8 @@ def record_to_json(record: IterationRecord, frame_index: int | None) -> dict[str
             "start": record.plan.start,
             "end": record.plan.end,
             "stroke": dataclasses.asdict(record.plan.stroke),
+            "predicted_iou": record.plan.predicted_iou,
+            "estimates": record.plan.estimates,
         }
     return {
         "iteration": record.iteration,
@@ -138,7 +161,14 @@ def plan_from_json(data: dict[str, Any] | None) -> Plan | None:
         yaw=float(s["yaw"]),
         pin_along_motion=bool(s["pin_along_motion"]),
     )
-    return Plan(start=_xyz(data["start"]), end=_xyz(data["end"]), stroke=stroke)
+    estimates = data.get("estimates") or {}  # both absent in older recordings
+    return Plan(
+        start=_xyz(data["start"]),
+        end=_xyz(data["end"]),
+        stroke=stroke,
+        predicted_iou=none_or_float(data.get("predicted_iou")),
+        estimates={str(k): math.nan if v is None else float(v) for k, v in estimates.items()},
+    )
 
 
 def none_or_float(value: Any) -> float | None:

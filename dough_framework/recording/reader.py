@@ -60,7 +60,8 @@ class Recording:
 
     ``frames`` holds every complete frame in order; ``records`` the iteration records
     (metrics, plan and roll joined); ``frame_of[i]`` the index of the frame iteration
-    ``i`` was computed from. ``complete`` is False when the run never closed the file
+    ``i`` was computed from; ``start_time_ns`` the offset of every message time (0:
+    logical time). ``complete`` is False when the run never closed the file
     (killed) or the file was cut; ``warnings`` lists what was lost.
     """
 
@@ -69,6 +70,7 @@ class Recording:
     seed: int
     config: dict[str, Any]
     plugins: list[dict[str, str]]
+    start_time_ns: int = 0
     target: Target | None = None
     frames: list[Frame] = field(default_factory=list)
     sources: dict[int, str] = field(default_factory=dict)
@@ -145,16 +147,22 @@ def read_recording(
             "the file is foreign or was cut before its first iteration"
             + "".join(f"; {issue}" for issue in issues)
         )
-    rec = Recording(
-        path=path,
-        format_version=version,
-        seed=int(parts.run["seed"]),
-        config=dict(parts.run["config"]),
-        plugins=list(parts.run["plugins"]),
-        target=None if parts.target is None else target_from_json(parts.target),
-        stop_reason=None if parts.end is None else str(parts.end["stop_reason"]),
-        complete=found.finished and parts.end is not None,
-    )
+    try:
+        rec = Recording(
+            path=path,
+            format_version=version,
+            seed=int(parts.run["seed"]),
+            config=dict(parts.run["config"]),
+            plugins=list(parts.run["plugins"]),
+            start_time_ns=int(parts.run.get("start_time_ns", 0)),
+            target=None if parts.target is None else target_from_json(parts.target),
+            stop_reason=None if parts.end is None else str(parts.end["stop_reason"]),
+            complete=found.finished and parts.end is not None,
+        )
+    except (KeyError, TypeError, ValueError) as exc:  # an edited header or end message
+        raise RecordingError(
+            f"{path}: bad {Topic.RUN} or {Topic.END} message ({type(exc).__name__}: {exc})"
+        ) from None
     _join(rec, parts, issues)
     rec.warnings = issues
     for issue in issues:
