@@ -151,13 +151,19 @@ def typed_params(schema: type, values: Mapping[str, Any], prefix: str = "") -> A
     """``values`` (plain data, e.g. parsed from the command line) as the params
     dataclass ``schema``: types converted and checked as Hydra does, unknown keys
     refused, numbers checked; one :class:`ConfigError` naming ``prefix`` + the key."""
+    return OmegaConf.to_object(typed_node(OmegaConf.structured(schema), values, prefix))
+
+
+def typed_node(schema: DictConfig, values: Mapping[str, Any], prefix: str = "") -> DictConfig:
+    """``values`` merged into the structured config ``schema`` and checked (types,
+    unknown keys, declared ranges); one :class:`ConfigError` naming the key otherwise."""
     try:
-        node = OmegaConf.merge(OmegaConf.structured(schema), dict(values))
+        node = OmegaConf.merge(schema, dict(values))
     except OmegaConfBaseException as exc:
         key = getattr(exc, "full_key", None)
         what = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(
-            f"{prefix}{key}: {what}" if key else f"{prefix.rstrip('.')}: {what}"
-        ) from None
+        label = f"{prefix}{key}" if key else prefix.rstrip(". ")
+        raise ConfigError(f"{label}: {what}" if label else what) from None
+    assert isinstance(node, DictConfig)
     check_params(node, prefix)
-    return OmegaConf.to_object(node)
+    return node

@@ -18,8 +18,8 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from dough_framework import hookimpl
-from dough_framework.context import RunContext
 from dough_framework.config import RunParams
+from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.kernel import Kernel, RunResult
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
@@ -88,7 +88,7 @@ def check_stored_config(config: dict[str, Any], pm: DoughPluginManager, path: Pa
         raise RecordingError(f"{path}: stored config has no 'seed'; the recording was edited")
     try:
         replayed = {k: v for k, v in config.items() if k not in _REPLACED}
-        typed_node(_stored_schema(config, pm), replayed)
+        OmegaConf.to_object(typed_node(_stored_schema(config, pm), replayed))  # + own rules
     except ConfigError as exc:
         raise RecordingError(f"{path}: stored config: {exc}") from None
 
