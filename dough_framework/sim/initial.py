@@ -21,6 +21,7 @@ from dough_framework.errors import ConfigError
 from dough_framework.perception.rig import target_center
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.relax import relax
+from dough_framework.validation import check_params
 
 #: Sub-samples per cell side when rasterising the outline (anti-aliased volume).
 _SUPERSAMPLE = 4
@@ -45,6 +46,7 @@ class InitialShape:
     tilt_sigma_m: float = 0.0
 
     def __post_init__(self) -> None:
+        check_params(self, "sensor.dough.")
         if not self.tilt_sigma_m >= 0.0:
             raise ConfigError(f"sensor.dough.tilt_sigma_m must be >= 0 m, got {self.tilt_sigma_m}")
 

@@ -21,6 +21,7 @@ from omegaconf import OmegaConf
 
 import dough_framework.conf
 from dough_framework.errors import ConfigError
+from dough_framework.validation import check_params
 
 #: The folder of the shipped presets (the package ``dough_framework.conf`` is ``conf/``).
 MATERIAL_DIR = Path(dough_framework.conf.__file__).resolve().parent / "material"
@@ -99,6 +100,7 @@ class MaterialParams:
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
+        check_params(self, "material.")
         checks = (
             ("flow_stress_pa", self.flow_stress_pa > 0, "> 0"),
             ("rolling_stress_factor", self.rolling_stress_factor >= 1, ">= 1"),
