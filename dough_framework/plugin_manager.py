@@ -75,7 +75,14 @@ class DoughPluginManager(pluggy.PluginManager):
 
     # ---------------------------------------------------------------- loading
     def add_plugin(self, plugin: object, name: str, dist: tuple[str, str]) -> None:
-        """Register one plugin object and collect what it registers."""
+        """Check one plugin object, register it and collect what it registers.
+
+        A plugin that implements a hook no spec names (a misspelling) is refused whole
+        before any of its registration hooks runs, so nothing of it stays selectable.
+        """
+        unknown = self._unknown_hooks(plugin)
+        if unknown:
+            raise PluginError(f"it implements unknown hook {unknown[0]!r} (misspelled?)")
         self._dists[name] = dist
         self.register(plugin, name=name)
         for kind in KINDS:
@@ -153,21 +160,15 @@ class DoughPluginManager(pluggy.PluginManager):
             name = f"local:{path.stem}"
             self._try_add(functools.partial(_import_file, path), name, (str(folder), "local"))
 
-    def check(self) -> None:
-        """Report hook implementations that match no hookspec (misspelled hooks)."""
-        for name, plugin in list(self.list_name_plugin()):
-            for attr in dir(plugin):
-                if not attr.startswith("dough_"):
-                    continue
-                if self.parse_hookimpl_opts(plugin, attr) is None:
-                    continue
-                if not hasattr(self.hook, attr) or getattr(self.hook, attr).spec is None:
-                    self.unregister(plugin)
-                    self._warn(
-                        f"plugin {name!r} implements unknown hook {attr!r} (misspelled?); "
-                        "the plugin was left out"
-                    )
-                    break
+    def _unknown_hooks(self, plugin: object) -> list[str]:
+        """The ``dough_*`` hook implementations of ``plugin`` that match no hookspec."""
+        return [
+            attr
+            for attr in dir(plugin)
+            if attr.startswith("dough_")
+            and self.parse_hookimpl_opts(plugin, attr) is not None
+            and (not hasattr(self.hook, attr) or getattr(self.hook, attr).spec is None)
+        ]
 
     # ---------------------------------------------------------------- queries
     def registry(self, kind: str) -> Registry:
@@ -267,5 +268,4 @@ def build_plugin_manager(
     for i, plugin in enumerate(extra):
         label = getattr(plugin, "__name__", type(plugin).__name__)
         pm._try_add(functools.partial(_same, plugin), f"extra:{i}:{label}", ("extra", "0"))
-    pm.check()
     return pm
