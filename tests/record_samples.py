@@ -80,7 +80,8 @@ def record(i: int, f: Frame, rng: np.random.Generator) -> IterationRecord:
         dough_area_m2=0.0025,
         n_fragments=1,
     )
-    return IterationRecord(i, f.stamp, metrics, s[2], Plan(s, e, stroke))
+    plan = Plan(s, e, stroke, predicted_iou=0.32 + 0.01 * i, estimates={"flow_stress_pa": 9e2 + i})
+    return IterationRecord(i, f.stamp, metrics, s[2], plan)
 
 
 def target() -> Target:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -102,6 +103,31 @@ def test_start_time_offsets_every_message_time(tmp_path: Path, recorded: tuple[P
     assert got.start_time_ns == start and want.start_time_ns == 0
     with pytest.raises(ConfigError, match="start_time_ns -1 is negative"):
         Recorder(RecorderParams(name="recorder", start_time_ns=-1), context(tmp_path / "x"))
+
+
+def test_plan_predictions_round_trip_and_older_files_lack_them(
+    tmp_path: Path, recorded: tuple[Path, list]
+) -> None:
+    path, records = recorded
+    rec = read_recording(path)
+    planned = [r.plan for r in rec.records if r.plan is not None]
+    assert planned and all(p.predicted_iou is not None and p.estimates for p in planned)
+
+    def strip(topic: str, n: int, data: bytes) -> bytes:  # as written before the fields
+        if topic != Topic.PLAN:
+            return data
+        value = json.loads(data)
+        if value["plan"] is not None:
+            del value["plan"]["predicted_iou"], value["plan"]["estimates"]
+        return json.dumps(value).encode()
+
+    old = tmp_path / "old.mcap"
+    rewrite(path, old, edit=strip)
+    again = read_recording(old)
+    for got, want in zip(again.records, records, strict=True):
+        if want.plan is not None:
+            assert got.plan is not None and got.plan.predicted_iou is None
+            assert got.plan.estimates == {} and got.plan.stroke == want.plan.stroke
 
 
 def test_csv_log_reads_back_in_the_original_format(recorded: tuple[Path, list]) -> None:
