@@ -1,8 +1,8 @@
 """Writing a recording: :class:`RecordingWriter` (format in
 :mod:`~dough_framework.recording.format`).
 
-Each iteration is written as MCAP chunks (the frame; observation and records; the
-roll), each flushed when it ends, so a killed run leaves a file whose completed
+Each iteration is written as two MCAP chunks (the frame; then observation, records
+and roll), each flushed when it ends, so a killed run leaves a file whose completed
 iterations read back, and a reader that wants only the records skips the frame chunks
 without decompressing them.
 """
@@ -47,8 +47,8 @@ ZSTD_LEVEL = 1
 
 
 class RecordingWriter:
-    """Writes one recording; call :meth:`end_chunk` after each frame, after each plan
-    and after each roll (frames and records in separate chunks, so a reader can skip
+    """Writes one recording; call :meth:`end_chunk` after each frame and after each
+    iteration's records (frames and records in separate chunks, so a reader can skip
     the frames) and :meth:`close` at the end (a file that is never closed still reads
     back).
 
