@@ -250,3 +250,19 @@ def test_the_heuristic_policy_is_the_default_and_gives_the_same_run(tmp_path: Pa
     b = run_episode(_config(pm, "max_rolls=2", "policy=heuristic"), tmp_path / "b", pm)
     assert [r.plan for r in a.records] == [r.plan for r in b.records]
     assert a.records[0].plan is not None
+
+
+def test_the_example_packages_policy_runs_and_turns(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    src = Path(__file__).resolve().parents[1] / "examples" / "dough-example-plugin" / "src"
+    monkeypatch.syspath_prepend(str(src))
+    import dough_example_plugin
+
+    pm = _pm(dough_example_plugin)
+    assert "turning" in pm.registry("policies").names()
+    result = run_episode(_config(pm, "policy=turning", "max_rolls=3"), tmp_path, pm)
+    strokes = [r.plan.stroke for r in result.records if r.plan is not None]
+    assert len(strokes) == 3 and result.stop_reason == "max rolls"
+    yaws = [s.yaw for s in strokes]
+    assert len(set(yaws)) == 3  # a new direction after every roll

@@ -1,7 +1,10 @@
-"""A start point for dough_framework: the highest point, nudged by seeded noise.
+"""Example plugins for dough_framework.
 
-The paper suggests "a little noise on the start point" so that repeated rolls do not
-retrace the same line. Select it with ``dough run start_point=jittered_highest``.
+A start point: the highest point, nudged by seeded noise (the paper suggests "a little
+noise on the start point" so that repeated rolls do not retrace the same line); select
+it with ``dough run start_point=jittered_highest``. A whole-plan policy in
+:mod:`dough_example_plugin.turning_policy` (``dough run policy=turning``); this module
+registers both.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dough_example_plugin import turning_policy
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.protocols import StartPolicy
@@ -41,3 +45,8 @@ def make_jittered_highest(params: JitteredHighestParams, ctx: RunContext) -> Sta
 @hookimpl
 def dough_register_start_points(register: Register) -> None:
     register("jittered_highest", make_jittered_highest, config=JitteredHighestParams)
+
+
+@hookimpl
+def dough_register_policies(register: Register) -> None:
+    turning_policy.dough_register_policies(register)
