@@ -127,3 +127,23 @@ def test_records_only_read_skips_frame_chunks_unless_the_data_crc_fails(
         warnings.simplefilter("error", RecordingWarning)
         rec = read_recording(damaged, frames=False, observations=False)
     assert [asdict(r) for r in rec.records] == [asdict(r) for r in records] and rec.complete
+
+
+def test_a_damaged_fixture_replays_the_iterations_before_the_damage(tmp_path: Path) -> None:
+    """`dough replay --check` of a real run with one flipped bit in a middle frame chunk:
+    the iterations before it replay without divergence, with the damage named."""
+    from dough_framework.workflows.replay import check_replay
+
+    fixture = Path(__file__).resolve().parents[1] / "recordings/play_doh_dcd_current_disabled.mcap"
+    spans = chunks(fixture)
+    frame_chunks = [s for s in spans[1:-1] if not s[2]]
+    start, end, _ = frame_chunks[len(frame_chunks) // 2]
+    data = bytearray(fixture.read_bytes())
+    data[(start + end) // 2] ^= 0x10
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    with pytest.warns(RecordingWarning, match=f"damaged at byte {start} "):
+        report = check_replay(damaged)
+    before = sum(1 for s in spans if s[2] and s[1] <= start)
+    assert len(report.recording.records) == before >= 1
+    assert not report.divergences, "\n".join(map(str, report.divergences))
