@@ -44,6 +44,9 @@ def make_heuristic(params: HeuristicParams, ctx: RunContext) -> HeuristicPolicy:
             end=ctx.create("end_points", ctx.section("end_point")),
             shrink=ctx.create("shrink", ctx.section("shrink")),
             press=PressParams(**ctx.section("press")),
+            names={
+                k: str(ctx.section(k).get("name")) for k in ("start_point", "end_point", "shrink")
+            },
         )
     )
 
