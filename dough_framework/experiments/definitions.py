@@ -35,7 +35,12 @@ LABELS: dict[str, dict[str, str]] = {
         "dcd": "DCD",
     },
     "end_point": {"target": "Target", "current": "Current"},
-    "shrink": {"disabled": "Shrink-Disabled", "forward": "Forward-Shrink", "side": "Side-Shrink"},
+    "shrink": {
+        "disabled": "Shrink-Disabled",
+        "forward": "Forward-Shrink",
+        "side": "Side-Shrink",
+        "gated": "Gated-Shrink",
+    },
     "target": {name: f"T{inch:.1f}" for name, inch in TARGET_INCHES.items()},
 }
 
@@ -115,7 +120,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
             "start_point": "highest_point",
             "end_point": "target",
         },
-        {"shrink": ("disabled", "forward", "side")},
+        {"shrink": ("disabled", "forward", "side", "gated")},
         lines="shrink",
         shrink_must_fire=True,
     ),

@@ -3,9 +3,11 @@
 The filtered cloud (base frame, voxel averages of ``perception.voxel_size_m``) gives
 heights at scattered points; the outline gives where the dough ends. Per voxel column
 the highest point is the top surface (lower ones are wall points). Inside the outline
-the field is the linear interpolation of those tops (nearest top where the points do
-not surround a cell: under the parked pin, in a shadow, at the rim), outside it zero,
-and no wall is steeper than ``wall_angle_deg`` from the outline. When the dough's
+the field is the linear interpolation of those tops and of the outline itself at zero
+height (so a thin rim below the cloud's plate threshold ramps down to the edge, and
+cells under the parked pin or in a shadow are bridged by their neighbours; the nearest
+top where nothing surrounds a cell), outside it zero, and no wall is steeper than
+``wall_angle_deg`` from the outline. When the dough's
 volume is known (it is conserved: the first estimate's), the cells no point vouches
 for (farther than ``support_m`` from every top) are scaled so the total matches it.
 The grid follows :class:`~dough_framework.sim.heightfield.HeightField`.
@@ -109,8 +111,10 @@ def estimate_field(
         return Estimate(field, observed, mask)
     xx, yy = field.xy()
     qx, qy = xx[mask], yy[mask]
+    rim = _resample(obs.outline, p.voxel_m / 2)
+    known = np.vstack([tops, np.column_stack([rim, np.zeros(len(rim))])])
     if len(tops) >= 3 and np.ptp(tops[:, 0]) > 0 and np.ptp(tops[:, 1]) > 0:
-        h = LinearNDInterpolator(tops[:, :2], tops[:, 2])(qx, qy)
+        h = LinearNDInterpolator(known[:, :2], known[:, 2])(qx, qy)
     else:
         h = np.full(qx.shape, np.nan)
     gaps = np.isnan(h)
@@ -124,6 +128,17 @@ def estimate_field(
     if volume_m3 is not None:
         _match_volume(field, mask & ~observed, volume_m3)
     return Estimate(field, observed, mask)
+
+
+def _resample(outline: FloatArray, step: float) -> FloatArray:
+    """Points every ``step`` (at most) along the closed ``outline``."""
+    closed = np.vstack([outline, outline[:1]])
+    seg = np.diff(closed, axis=0)
+    n = np.maximum(np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64), 1)
+    t = np.concatenate([np.arange(k) / k for k in n])
+    base = np.repeat(np.arange(len(seg)), n)
+    out: FloatArray = closed[base] + t[:, None] * seg[base]
+    return out
 
 
 def _match_volume(field: HeightField, unsupported: BoolArray, volume_m3: float) -> None:

@@ -31,6 +31,7 @@ from dough_framework.report.figures import (
     synthetic_figure,
 )
 from dough_framework.report.findings import findings
+from dough_framework.report.policies import policy_section
 from dough_framework.report.runs import (
     FACTORS,
     Collection,
@@ -323,6 +324,8 @@ def build_report(
             "groups": [g.summary() for g in eg],
             "figures": [p.name for p in figures[before:]],
         }
+    policies_md, policies_json = policy_section(valid, out, figures)
+    md += policies_md
     synthetic_result: SyntheticResult | None = None
     if synthetic or (synthetic is None and "F" in experiment_groups):
         synthetic_result = synthetic_deformation(synthetic_params)
@@ -363,6 +366,7 @@ def build_report(
         "groups": [g.summary() for g in groups],
         "experiments": experiments_json,
         "findings": [f.to_json() for f in checked],
+        "policies": policies_json,
         "sim_vs_real": [
             {
                 "condition": {f: c.get(f) for f in FACTORS},
