@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
@@ -17,6 +17,7 @@ from dough_framework.perception.rig import (
     PinholeRig,
 )
 from dough_framework.registry import Params, Register
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -27,12 +28,12 @@ class PinholeRigParams(Params):
     row-major 4x4 (camera optical frame -> base). ``depth_scale``: metres per unit."""
 
     name: str = "pinhole"
-    fx: float | None = None
-    fy: float | None = None
+    fx: float | None = bounded(None, gt=0.0)
+    fy: float | None = bounded(None, gt=0.0)
     cx: float | None = None
     cy: float | None = None
-    depth_scale: float | None = None
-    camera_to_base: list[float] | None = None
+    depth_scale: float | None = bounded(None, gt=0.0)
+    camera_to_base: list[float] | None = bounded(None, length=16)
     override_frame: bool = False
 
 
@@ -43,11 +44,11 @@ class OriginalRigParams(Params):
     ``cloud_to_base`` (16 numbers, row-major) and the z correction on its translation."""
 
     name: str = "original"
-    pixel_to_cloud: list[float] = field(default_factory=lambda: list(ORIGINAL_PIXEL_TO_CLOUD))
-    cloud_to_base: list[float] = field(default_factory=lambda: list(ORIGINAL_CLOUD_TO_BASE))
+    pixel_to_cloud: list[float] = bounded(factory=lambda: list(ORIGINAL_PIXEL_TO_CLOUD), length=4)
+    cloud_to_base: list[float] = bounded(factory=lambda: list(ORIGINAL_CLOUD_TO_BASE), length=16)
     z_correction_m: float = ORIGINAL_Z_CORRECTION
-    plate_depth_m: float = ORIGINAL_PLATE_DEPTH
-    depth_scale: float = 0.001
+    plate_depth_m: float = bounded(ORIGINAL_PLATE_DEPTH, gt=0.0)
+    depth_scale: float = bounded(0.001, gt=0.0)
 
 
 def make_pinhole(params: PinholeRigParams, ctx: RunContext) -> PinholeRig:

@@ -13,6 +13,7 @@ from dough_framework.recording.reader import RecordingWarning
 from dough_framework.recording.replay_session import REPLAY, TOLERANCE, ReplaySession, session
 from dough_framework.registry import Params, Register
 from dough_framework.types import RollResult, Stroke
+from dough_framework.validation import bounded
 
 
 @dataclass
@@ -22,7 +23,7 @@ class ReplayActuatorParams(Params):
 
     name: str = REPLAY
     recording: str = ""
-    tolerance: float = TOLERANCE
+    tolerance: float = bounded(TOLERANCE, ge=0.0)
 
 
 class ReplayActuator:

@@ -40,6 +40,7 @@ from dough_framework.robot.arm import (
 )
 from dough_framework.robot.arm import ready_pose as timing_ready_pose
 from dough_framework.types import RollResult, Stroke
+from dough_framework.validation import bounded
 
 START_HINT = "start the bridge: cd servers && python3 -m widowx_bridge (docs/HARDWARE.md)"
 
@@ -260,13 +261,13 @@ class WidowXParams(Params):
 
     name: str = "widowx"
     host: str = "127.0.0.1"
-    port: int = protocol.DEFAULT_PORT
+    port: int = bounded(protocol.DEFAULT_PORT, ge=1, le=65535)
     token_file: str | None = None
-    connect_timeout_s: float = 5.0
-    reply_margin_s: float = 5.0
-    ready_move_s: float = 3.0
+    connect_timeout_s: float = bounded(5.0, gt=0.0)
+    reply_margin_s: float = bounded(5.0, ge=0.0)
+    ready_move_s: float = bounded(3.0, gt=0.0)
     dry_run: bool = False
-    raise_z: float = 0.0
+    raise_z: float = bounded(0.0, ge=0.0)  # it lifts strokes, never lowers them
     timing: MotionTiming = field(default_factory=MotionTiming)
 
 
@@ -284,8 +285,6 @@ class WidowXActuator:
     """Executes strokes on the arm behind the bridge (see the module docstring)."""
 
     def __init__(self, params: WidowXParams, ctx: RunContext) -> None:
-        if params.raise_z < 0:
-            raise ConfigError("widowx: raise_z must be >= 0 (it lifts strokes, never lowers)")
         token = _token(params)
         if not protocol.is_loopback(params.host) and not token:
             raise ConfigError(

@@ -33,6 +33,7 @@ from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.registry import Params
 from dough_framework.types import CameraIntrinsics, FloatArray, Frame
+from dough_framework.validation import bounded
 
 _IMPORT_ERROR = ""
 try:
@@ -54,22 +55,22 @@ class RealsenseParams(Params):
 
     name: str = "realsense"
     serial: str | None = None
-    width: int = 640
-    height: int = 480
-    depth_width: int = 640
-    depth_height: int = 480
-    fps: int = 30
-    timeout_ms: int = 5000
-    frames_per_capture: int = 5
-    decimation: int = 1
+    width: int = bounded(640, ge=16, le=4096)
+    height: int = bounded(480, ge=16, le=4096)
+    depth_width: int = bounded(640, ge=16, le=4096)
+    depth_height: int = bounded(480, ge=16, le=4096)
+    fps: int = bounded(30, ge=1, le=300)
+    timeout_ms: int = bounded(5000, ge=1)
+    frames_per_capture: int = bounded(5, ge=1, le=1000)
+    decimation: int = bounded(1, ge=1, le=8)
     spatial: bool = True
-    spatial_alpha: float = 0.5
-    spatial_delta: float = 20.0
+    spatial_alpha: float = bounded(0.5, ge=0.0, le=1.0)
+    spatial_delta: float = bounded(20.0, ge=0.0)
     temporal: bool = True
-    temporal_alpha: float = 0.4
-    temporal_delta: float = 20.0
+    temporal_alpha: float = bounded(0.4, ge=0.0, le=1.0)
+    temporal_delta: float = bounded(20.0, ge=0.0)
     hole_filling: bool = True
-    hole_filling_mode: int = 1
+    hole_filling_mode: int = bounded(1, ge=0, le=2)
     bag_record: str | None = None
     bag_playback: str | None = None
     camera_to_base: list[float] | None = None
@@ -118,8 +119,6 @@ class RealsenseCamera:
         self._clock = clock
         self._index = 0
         self.camera_to_base = extrinsic_from(params.camera_to_base)
-        if params.frames_per_capture < 1 or params.timeout_ms <= 0:
-            raise ConfigError("realsense: frames_per_capture and timeout_ms must be positive")
         if record_to is not None:
             try:
                 device = rs.recorder(record_to, device)
