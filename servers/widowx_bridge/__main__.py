@@ -10,7 +10,7 @@ import sys
 from typing import Any
 
 from .motion import DEFAULT_BOX, Box
-from .protocol import DEFAULT_PORT, TOKEN_ENV, check_bind
+from .protocol import DEFAULT_PORT, TOKEN_ENV, check_bind, clean_token
 from .server import BridgeServer
 
 
@@ -28,6 +28,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--robot-model", default="wx250s")
     parser.add_argument("--heartbeat-s", type=float, default=0.2)
     parser.add_argument("--link-timeout-s", type=float, default=1.0)
+    parser.add_argument(
+        "--hello-timeout-s",
+        type=float,
+        default=2.0,
+        help="a connection that has not said hello by then is closed",
+    )
     parser.add_argument("--period-s", type=float, default=0.05, help="set-point period")
     parser.add_argument(
         "--box",
@@ -46,10 +52,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def read_token(path: str | None) -> str | None:
+    """The token of ``path`` or else of the environment, stripped (None when empty)."""
     if path:
         with open(path, encoding="utf-8") as handle:
-            return handle.read().strip() or None
-    return os.environ.get(TOKEN_ENV) or None
+            return clean_token(handle.read())
+    return clean_token(os.environ.get(TOKEN_ENV))
 
 
 def make_backend(args: argparse.Namespace) -> Any:
@@ -82,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
             token=token,
             heartbeat_s=args.heartbeat_s,
             link_timeout_s=args.link_timeout_s,
+            hello_timeout_s=args.hello_timeout_s,
             box=box,
             period_s=args.period_s,
         )

@@ -6,7 +6,9 @@ ROS 2 ``ros2 launch interbotix_xsarm_control xsarm_control.launch.py
 robot_model:=wx250s``. IK is the Interbotix one (``set_ee_pose_matrix(...,
 execute=False)``); motion is streamed as joint set-points with
 ``set_joint_positions(..., blocking=False)``, so stopping the stream stops the arm within
-one period; ``hold`` re-commands the measured joint positions.
+one period; ``hold`` re-commands the measured joint positions. Forward kinematics (the
+box check of every streamed set-point) is the product of exponentials of the model's
+own modern_robotics description (``arm.robot_des``: ``M``, ``Slist``).
 
 Python 3.8+ and numpy 1.x (what the ROS distributions ship).
 """
@@ -18,6 +20,8 @@ import time
 from typing import Any, List
 
 import numpy as np
+
+from .motion import Chain
 
 Joints = List[float]
 
@@ -57,6 +61,10 @@ class InterbotixBackend:
             startup()
         self.arm = self.bot.arm
         self._core = getattr(self.bot, "core", None) or self.bot.dxl  # ROS 2 / ROS 1
+        description = self.arm.robot_des  # the modern_robotics description of the model
+        self.chain = Chain(
+            np.asarray(description.Slist).T.tolist(), np.asarray(description.M).tolist()
+        )
         self._moving_time = moving_time_s
         self._t0 = time.monotonic()
         self._lock = threading.Lock()
@@ -78,6 +86,9 @@ class InterbotixBackend:
         if not ok or joints is None:
             return None, "no IK solution inside the joint limits (Interbotix)"
         return [float(q) for q in joints], ""
+
+    def fk(self, joints: Joints) -> list[float]:
+        return self.chain.position(joints)
 
     def command(self, joints: Joints, dt: float) -> bool:
         with self._lock:

@@ -17,10 +17,17 @@ import threading
 from typing import Any
 
 import numpy as np
-from dough_framework.robot.arm import MotionTiming, Unreachable, WidowX250s, ready_pose
+from dough_framework.robot.arm import (
+    M_HOME,
+    SLIST,
+    MotionTiming,
+    Unreachable,
+    WidowX250s,
+    ready_pose,
+)
 from dough_framework.types import Stroke
 
-from .motion import Joints, position
+from .motion import Chain, Joints, position
 
 
 def default_world(seed: int = 0, material: str = "play_doh") -> Any:
@@ -69,6 +76,7 @@ class SimBackend:
         self.world = world
         self.time_scale = time_scale
         self.arm = WidowX250s()
+        self.chain = Chain(SLIST.T.tolist(), M_HOME.tolist())
         self._joints = [float(q) for q in self.arm.ik(ready_pose(MotionTiming()))]
         self.commands = 0
         self.holds = 0
@@ -89,6 +97,9 @@ class SimBackend:
         except Unreachable as exc:
             return None, str(exc)
         return [float(q) for q in joints], ""
+
+    def fk(self, joints: Joints) -> list[float]:
+        return self.chain.position(joints)
 
     def command(self, joints: Joints, dt: float) -> bool:
         if not all(math.isfinite(q) for q in joints):

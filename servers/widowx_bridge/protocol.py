@@ -10,8 +10,10 @@ from __future__ import annotations
 import hashlib
 import hmac
 import ipaddress
+import itertools
 import json
 import math
+import re
 import secrets
 import struct
 from typing import Any, Dict
@@ -25,8 +27,12 @@ DEFAULT_PORT = 8765
 TOKEN_ENV = "WIDOWX_BRIDGE_TOKEN"
 
 CLIENT_TYPES = ("hello", "status", "stroke", "stop", "heartbeat", "bye")
-MAX_WAYPOINTS = 512
+MAX_WAYPOINTS = 128  # a reply reporting every one of them stays under MAX_BODY
 MAX_DURATION_S = 60.0
+MAX_DEPTH = 16  # JSON nesting (objects and arrays), checked before parsing
+MAX_INT_DIGITS = 15  # integers of more digits are refused, so every one is a float too
+MAX_INT = 10**MAX_INT_DIGITS
+_LABEL_RE = re.compile(r"^[A-Za-z0-9_.:-]{1,32}$")
 
 Message = Dict[str, Any]
 
@@ -42,9 +48,16 @@ class ProtocolError(Exception):
 
 
 # ---------------------------------------------------------------------------- framing
+def clean_token(token: str | None) -> str | None:
+    """The token without surrounding whitespace (a file's newline, a pasted space); None
+    when nothing is left."""
+    return (token or "").strip() or None
+
+
 def key_bytes(token: str | None) -> bytes:
     """The HMAC key of a token (empty without one: integrity only, loopback only)."""
-    return b"" if not token else token.encode("utf-8")
+    cleaned = clean_token(token)
+    return b"" if cleaned is None else cleaned.encode("utf-8")
 
 
 def tag(key: bytes, session: bytes, body: bytes) -> bytes:
@@ -96,19 +109,61 @@ class Decoder:
         return parse_body(body)
 
 
+_STRING_RE = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
+_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_OPENERS = b"[{"
+
+
+def nesting_depth(body: bytes) -> int:
+    """The deepest nesting of arrays and objects in a JSON text, without parsing it
+    (brackets inside strings do not count; an unterminated string counts its brackets,
+    which only over-estimates)."""
+    brackets = _STRING_RE.sub(b"", body).translate(None, _NOT_BRACKETS)
+    steps = (1 if c in _OPENERS else -1 for c in brackets)
+    return max(itertools.accumulate(steps), default=0)
+
+
+def _parse_int(text: str) -> int:
+    if len(text.lstrip("-")) > MAX_INT_DIGITS:
+        raise ValueError(f"an integer of {len(text)} characters (at most {MAX_INT_DIGITS} digits)")
+    return int(text)
+
+
+def _parse_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"number {brief(text)} is out of range")
+    return value
+
+
 def _reject_constant(name: str) -> float:
     raise ValueError("non-finite number " + name)
 
 
 def parse_body(body: bytes) -> Message:
-    """The JSON object of a frame body (strict: UTF-8, no NaN/Infinity, an object)."""
+    """The JSON object of a frame body (strict: UTF-8, at most MAX_DEPTH levels, integers
+    of at most MAX_INT_DIGITS digits, finite numbers only, an object)."""
+    depth = nesting_depth(body)
+    if depth > MAX_DEPTH:
+        raise ProtocolError("malformed", f"JSON nested {depth} levels deep (at most {MAX_DEPTH})")
     try:
-        message = json.loads(body.decode("utf-8"), parse_constant=_reject_constant)
+        message = json.loads(
+            body.decode("utf-8"),
+            parse_int=_parse_int,
+            parse_float=_parse_float,
+            parse_constant=_reject_constant,
+        )
     except ValueError as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
-        raise ProtocolError("malformed", f"not a JSON message: {exc}") from None
+        raise ProtocolError("malformed", f"not a JSON message: {brief(str(exc))}") from None
     if not isinstance(message, dict):
         raise ProtocolError("malformed", "a message must be a JSON object")
     return message
+
+
+def brief(value: Any, limit: int = 40) -> str:
+    """``value`` as short text for an error message (a client's value can be long)."""
+    text = value if isinstance(value, str) else repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # ---------------------------------------------------------------------------- sequencing
@@ -148,7 +203,12 @@ class Counter:
 
 # ---------------------------------------------------------------------------- checks
 def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    """A finite JSON number (bounded ints: a huge int would overflow a float)."""
+    if isinstance(value, bool):
+        return False
+    if isinstance(value, int):
+        return -MAX_INT < value < MAX_INT
+    return isinstance(value, float) and math.isfinite(value)
 
 
 def _numbers(value: Any, n: int, what: str) -> list[float]:
@@ -160,11 +220,12 @@ def _numbers(value: Any, n: int, what: str) -> list[float]:
 def check_client_message(message: Message) -> str:
     """The type of a client message whose fields are all well-formed (else raises)."""
     kind = message.get("type")
-    if kind not in CLIENT_TYPES:
-        raise ProtocolError("malformed", f"unknown message type {kind!r}")
-    if message.get("v") != VERSION:
+    if not isinstance(kind, str) or kind not in CLIENT_TYPES:
+        raise ProtocolError("malformed", f"unknown message type {brief(kind)}")
+    version = message.get("v")
+    if not isinstance(version, int) or isinstance(version, bool) or version != VERSION:
         raise ProtocolError(
-            "version", f"protocol version {message.get('v')!r}, this bridge speaks {VERSION}"
+            "version", f"protocol version {brief(version)}, this bridge speaks {VERSION}"
         )
     if kind == "hello":
         nonce = message.get("nonce")
@@ -186,8 +247,10 @@ def check_stroke(message: Message) -> None:
         if not isinstance(waypoint, dict):
             raise ProtocolError("malformed", f"waypoint {k} must be an object")
         label = waypoint.get("label")
-        if not isinstance(label, str) or not 0 < len(label) <= 32:
-            raise ProtocolError("malformed", f"waypoint {k} needs a 'label'")
+        if not isinstance(label, str) or _LABEL_RE.match(label) is None:
+            raise ProtocolError(
+                "malformed", f"waypoint {k} needs a 'label' of 1-32 letters, digits or _.:-"
+            )
         pose = _numbers(waypoint.get("pose"), 16, f"waypoint {k} 'pose'")
         if pose[12:] != [0.0, 0.0, 0.0, 1.0] or not _is_rotation(pose):
             raise ProtocolError("malformed", f"waypoint {k} 'pose' is not a rigid transform")
@@ -198,7 +261,8 @@ def check_stroke(message: Message) -> None:
             )
     stroke = message.get("stroke")
     if stroke is not None:
-        if not isinstance(stroke, dict) or not isinstance(stroke.get("kind"), str):
+        kind = stroke.get("kind") if isinstance(stroke, dict) else None
+        if not isinstance(kind, str) or not 0 < len(kind) <= 32:
             raise ProtocolError("malformed", "'stroke' must be an object with a 'kind'")
         _numbers(stroke.get("start"), 3, "stroke 'start'")
         _numbers(stroke.get("end"), 3, "stroke 'end'")
@@ -241,18 +305,21 @@ def is_loopback(host: str) -> bool:
 
 def check_bind(host: str, token: str | None) -> None:
     """The bind policy: loopback needs nothing, any other interface needs a token of at
-    least MIN_TOKEN_CHARS characters. Raises ValueError saying what to do."""
+    least MIN_TOKEN_CHARS characters that are not whitespace. Raises ValueError (one
+    line) saying what to do."""
     if is_loopback(host):
         return
-    if not token:
+    strength = len("".join((token or "").split()))
+    if strength == 0:
         raise ValueError(
-            f"refusing to bind {host!r} without a token: a socket that moves an arm must not "
-            f"be open to the network; set {TOKEN_ENV} or --token-file (at least "
-            f"{MIN_TOKEN_CHARS} characters), or bind 127.0.0.1"
+            f"refusing to bind {host!r} without a token (none given, or only whitespace): "
+            f"a socket that moves an arm must not be open to the network; set {TOKEN_ENV} "
+            f"or --token-file (at least {MIN_TOKEN_CHARS} characters), or bind 127.0.0.1"
         )
-    if len(token) < MIN_TOKEN_CHARS:
+    if strength < MIN_TOKEN_CHARS:
         raise ValueError(
-            f"the token is {len(token)} characters; use at least {MIN_TOKEN_CHARS} (e.g. "
+            f"refusing to bind {host!r}: the token has {strength} characters that are not "
+            f"whitespace; use at least {MIN_TOKEN_CHARS} (e.g. "
             "python3 -c 'import secrets; print(secrets.token_hex(16))')"
         )
 
