@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
-from dough_framework.validation import bounded, check_params
+from dough_framework.validation import bounded, check_params, typed_params
 
 
 @dataclass
@@ -77,3 +79,20 @@ class RunParams:
 
     def __post_init__(self) -> None:
         check_params(self)
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any]) -> RunParams:
+        """The typed run params of a resolved config (plain data), hydrated once: the
+        run's own sections typed and checked; the plugin sections stay as they are
+        (each plugin's registry hydrates its own params when it is built)."""
+        own = {k: v for k, v in config.items() if k in _OWN_FIELDS}
+        run: RunParams = typed_params(cls, own)
+        return dataclasses.replace(run, **{k: v for k, v in config.items() if k in _PLUGIN_FIELDS})
+
+
+#: The fields of :class:`RunParams` that hold a plugin choice (or the material preset).
+_PLUGIN_FIELDS = frozenset(
+    ("policy", "start_point", "end_point", "shrink", "sensor", "actuator", "target", "rig")
+    + ("material", "observers")
+)
+_OWN_FIELDS = frozenset(f.name for f in dataclasses.fields(RunParams)) - _PLUGIN_FIELDS

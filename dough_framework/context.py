@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from dough_framework.config import RunParams
 from dough_framework.errors import PluginError
 
 T = TypeVar("T")
@@ -50,13 +51,16 @@ class DeviceChannel:
 class RunContext:
     """Everything a plugin may use during one run.
 
-    ``config`` is the resolved run configuration as plain data. Randomness comes only
+    ``config`` is the resolved run configuration as plain data (what recordings keep),
+    ``run`` its typed run params (press law, stop, workspace, perception, limits),
+    hydrated once from it. Randomness comes only
     from :meth:`rng`: one generator per name, all derived from the run's seed, so the
     same config and seed give the same run whatever order plugins are built in.
     ``plugin_versions`` lists the loaded plugins (for logs and recordings).
     """
 
     config: dict[str, Any]
+    run: RunParams
     seed: int
     output_dir: Path
     make: Maker = field(repr=False)

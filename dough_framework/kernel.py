@@ -16,7 +16,6 @@ from typing import Any
 
 from dough_framework.context import RunContext
 from dough_framework.errors import DoughError, PerceptionError
-from dough_framework.perception.params import PerceptionParams
 from dough_framework.perception.pipeline import Perception
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.protocols import Actuator, Policy, Rig, Sensor, TargetFinder
@@ -92,7 +91,7 @@ class Kernel:
         actuator = self.pm.create("actuators", self._section("actuator"), ctx)
         stack.callback(actuator.close)  # closed before the sensor: the arm stops first
         rig = self.pm.create("rigs", self._section("rig"), ctx)
-        perception = Perception(rig, PerceptionParams(**dict(self.config.get("perception") or {})))
+        perception = Perception(rig, ctx.run.perception)
         return _Devices(
             sensor=sensor,
             actuator=actuator,
@@ -137,14 +136,13 @@ class Kernel:
         return record.stop_reason
 
     def _limit(self, record: IterationRecord) -> str | None:
-        cfg = self.config
+        run = self.ctx.run
         assert record.metrics is not None
-        max_rolls = cfg.get("max_rolls")
-        if record.time_s >= float(cfg.get("t_max", 300.0)):
+        if record.time_s >= run.t_max:
             return "time limit"
-        if record.metrics.iou >= float(cfg.get("iou_min", 0.95)):
+        if record.metrics.iou >= run.iou_min:
             return "target IoU reached"
-        if max_rolls is not None and record.iteration >= int(max_rolls):
+        if run.max_rolls is not None and record.iteration >= run.max_rolls:
             return "max rolls"
         return None
 

@@ -190,10 +190,12 @@ class DoughPluginManager(pluggy.PluginManager):
     ) -> RunContext:
         """A run context whose ``create`` builds plugins of this manager (with a fresh
         device channel unless ``devices`` is False)."""
+        from dough_framework.config import RunParams
         from dough_framework.context import DeviceChannel, RunContext
 
         return RunContext(
             config=dict(config),
+            run=RunParams.from_config(config),
             seed=int(seed),
             output_dir=output_dir,
             make=self.create,

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from dough_framework.errors import ConfigError, PluginError
 from dough_framework.protocols import KIND_PROTOCOLS
+from dough_framework.validation import typed_params
 from dough_framework.validation import check_params
 
 if TYPE_CHECKING:
@@ -110,8 +111,10 @@ class Registry:
             ) from None
 
     def params(self, name: str, values: Mapping[str, Any] | Params | None = None) -> Any:
-        """The params dataclass of ``name`` filled from ``values`` (unknown keys raise;
-        an instance of the params dataclass is taken as it is)."""
+        """The params dataclass of ``name`` hydrated from ``values`` (plain config data):
+        unknown keys refused, types converted and checked as Hydra does, nested params
+        built, declared ranges checked, the key named. An instance of the params
+        dataclass is taken as it is."""
         entry = self.get(name)
         if isinstance(values, Params):
             if not isinstance(values, entry.config):
@@ -128,7 +131,9 @@ class Registry:
                 f"{KINDS.get(self.kind, self.kind)} {name!r} has no parameter "
                 f"{', '.join(unknown)}; known: {', '.join(sorted(known - {'name'}))}"
             )
-        return entry.config(name=name, **values) if "name" in known else entry.config(**values)
+        if "name" in known:
+            values["name"] = name
+        return typed_params(entry.config, values, prefix=f"{KINDS.get(self.kind, self.kind)}.")
 
     def create(
         self, name: str, ctx: RunContext, values: Mapping[str, Any] | Params | None = None

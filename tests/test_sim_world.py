@@ -125,9 +125,8 @@ def test_bad_sim_params_raise_config_errors(pm: DoughPluginManager, tmp_path: Pa
     with pytest.raises(ConfigError, match="camera"):
         pm.registry("sensors").create("sim", ctx, {"camera": {"focal": 3}})
     ctx2 = pm.context({}, 0, tmp_path)
-    sensor = pm.registry("sensors").create("sim", ctx2, {"grid_cell_m": 0.01})
-    with pytest.raises(ConfigError, match="grid_cell_m"):
-        sensor.capture()
+    with pytest.raises(ConfigError, match="sensor.grid_cell_m"):  # before anything is built
+        pm.registry("sensors").create("sim", ctx2, {"grid_cell_m": 0.01})
 
 
 def _episode(pm: DoughPluginManager, tmp_path: Path, seed: int, rolls: int) -> list[Any]:
@@ -197,7 +196,5 @@ def test_repeatability_jitters_every_stroke_from_its_own_stream() -> None:
 
 @pytest.mark.parametrize("name", ["calibration_error_m", "repeatability_m"])
 def test_a_negative_positioning_error_is_refused(name: str) -> None:
-    w = world()
-    w.attach_arm(ArmParams(**{name: -0.001}))
-    with pytest.raises(ConfigError, match=name):
-        w.capture()
+    with pytest.raises(ConfigError, match=name):  # when the params are built
+        ArmParams(**{name: -0.001})

@@ -126,6 +126,7 @@ class SimCamera:
         self._depth_per_z = (1.0 / rays[2]).astype(F32)  # z-depth(z) = plate + z / d_z
         self._noise = SensorNoise(p, rng) if p.enable_noise else None
         self._background: tuple[bytes, UInt8Array] | None = None
+        self._blurred_sheet: tuple[tuple[bytes, float], UInt8Array] | None = None
 
     # ------------------------------------------------------------------ geometry
     def project(self, points: FloatArray) -> FloatArray:
@@ -176,13 +177,43 @@ class SimCamera:
             pin_box = self._draw_pin(pin, depth, color)
             if pin_box is not None:
                 boxes.append(pin_box)
-        p = self.params
-        if p.blur_sigma_px > 0:
-            color = np.asarray(cv2.GaussianBlur(color, (0, 0), p.blur_sigma_px), np.uint8)
+        if self.params.blur_sigma_px > 0:
+            color = self._blurred(color, printed_outline, boxes)
         if self._noise is None:
             depth_mm: UInt16Array = np.rint(depth * 1000.0).astype(np.uint16)
             return color, depth_mm
         return self._noise.color_frame(color), self._noise.depth_frame(depth, boxes)
+
+    def _blurred(
+        self, color: UInt8Array, outline: FloatArray | None, boxes: list[tuple[int, int, int, int]]
+    ) -> UInt8Array:
+        """The lens blur of ``color``: the blurred sheet (cached with the sheet) outside the
+        boxes drawn into, a blur of the boxes and the kernel's reach around them inside.
+
+        OpenCV's 8-bit Gaussian blur is bit-exact and each output pixel depends only on
+        the input within the kernel radius, so this is the blur of the whole frame."""
+        sigma = self.params.blur_sigma_px
+        key = (self._background[0] if self._background else b"", sigma)
+        if self._blurred_sheet is None or self._blurred_sheet[0] != key:
+            sheet = self._sheet_with_outline(outline)
+            self._blurred_sheet = (key, np.asarray(cv2.GaussianBlur(sheet, (0, 0), sigma)))
+        out = self._blurred_sheet[1].copy()
+        if not boxes:
+            return out
+        reach = math.ceil(4.0 * sigma) + 1  # beyond OpenCV's kernel radius for 8-bit images
+        height, width = color.shape[:2]
+        v0 = min(b[0] for b in boxes)
+        v1 = max(b[1] for b in boxes)
+        u0 = min(b[2] for b in boxes)
+        u1 = max(b[3] for b in boxes)
+        # Output rows/columns the drawing changes, then the input they read.
+        a0, a1 = max(v0 - reach, 0), min(v1 + reach, height)
+        b0, b1 = max(u0 - reach, 0), min(u1 + reach, width)
+        c0, c1 = max(a0 - reach, 0), min(a1 + reach, height)
+        d0, d1 = max(b0 - reach, 0), min(b1 + reach, width)
+        part = cv2.GaussianBlur(np.ascontiguousarray(color[c0:c1, d0:d1]), (0, 0), sigma)
+        out[a0:a1, b0:b1] = part[a0 - c0 : a1 - c0, b0 - d0 : b1 - d0]
+        return out
 
     def _sheet_with_outline(self, outline: FloatArray | None) -> UInt8Array:
         """The empty sheet with the printed outline (cached for the last outline)."""
@@ -212,15 +243,17 @@ class SimCamera:
     ) -> tuple[int, int, int, int] | None:
         """Ray-cast the height field into ``depth`` and ``color`` in place; returns the
         image box it touched."""
-        rows, cols = np.nonzero(field.h > 0)
+        covered = field.h > 0
+        rows = np.flatnonzero(covered.any(axis=1))
         if rows.size == 0:
             return None
+        cols = np.flatnonzero(covered.any(axis=0))
         ny, nx = field.shape
         cell, (ox, oy) = field.cell, field.origin
-        top = float(field.h[rows, cols].max())
+        top = float(field.h.max())  # the highest cell is one with dough
         pad = 2 + math.ceil(self._shadow_length(top) / cell)  # open ground around it
-        i0, i1 = max(int(rows.min()) - pad, 0), min(int(rows.max()) + pad + 1, ny)
-        j0, j1 = max(int(cols.min()) - pad, 0), min(int(cols.max()) + pad + 1, nx)
+        i0, i1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, ny)
+        j0, j1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, nx)
         sub = np.ascontiguousarray(field.h[i0:i1, j0:j1], dtype=F32)
         x0, x1 = ox + (j0 - 0.5) * cell, ox + (j1 - 0.5) * cell
         y0, y1 = oy + (i0 - 0.5) * cell, oy + (i1 - 0.5) * cell
@@ -369,14 +402,17 @@ def _first_hit(
     z_lo = np.zeros(gx0.shape, F32)
     f_lo = np.zeros(gx0.shape, F32)
     found = f_hi >= 0  # the ray touches the very top
-    z_lo[found], f_lo[found] = top, f_hi[found]
+    np.copyto(z_lo, F32(top), where=found)
+    np.copyto(f_lo, f_hi, where=found)
     for k in range(1, levels + 1):
         z = F32(top * (1.0 - k / levels))
         f = gap(z)
         new = ~found & (f >= 0)
-        z_lo[new], f_lo[new] = z, f[new]
+        np.copyto(z_lo, z, where=new)
+        np.copyto(f_lo, f, where=new)
         above = ~found & ~new
-        z_hi[above], f_hi[above] = z, f[above]
+        np.copyto(z_hi, z, where=above)
+        np.copyto(f_hi, f, where=above)
         found |= new
         if found.all():
             break

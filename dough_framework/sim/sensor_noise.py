@@ -16,6 +16,7 @@ faster than drawing normals.
 from __future__ import annotations
 
 import math
+import sys
 
 import cv2
 import numpy as np
@@ -73,7 +74,7 @@ class SensorNoise:
         if p.disparity_sigma_px > 0:
             disparity += self._disparity_noise()
         q = np.clip(np.rint(disparity), 0, 65535).astype(np.uint16)
-        depth_mm: UInt16Array = self._mm_of_q[q]
+        depth_mm: UInt16Array = np.take(self._mm_of_q, q)
         for (v0, v1, u0, u1), shadow in zip(boxes, shadows, strict=True):
             if shadow is not None:
                 depth_mm[v0:v1, u0:u1][shadow] = 0
@@ -83,8 +84,8 @@ class SensorNoise:
     def _disparity_noise(self) -> FloatArray:
         """Disparity noise (subpixel steps) on the depth imager grid, at colour size."""
         p = self.params
-        draw = self.rng.integers(0, 65536, self.depth_shape, dtype=np.uint16)
-        noise = self._normal16[draw]
+        draw = uniform_integers(self.rng, self.depth_shape, np.uint16)
+        noise = np.take(self._normal16, draw)
         if p.noise_corr_px > 0:
             k = _ksize(p.noise_corr_px)
             noise = cv2.GaussianBlur(noise, (k, k), p.noise_corr_px)
@@ -130,19 +131,33 @@ class SensorNoise:
         u = self.rng.random(count) * p.width
         v = self.rng.random(count) * p.height
         radius = p.dropout_radius_px * (0.5 + self.rng.random(count))
-        for k in range(count):
-            centre = (round(u[k] * 16), round(v[k] * 16))
-            cv2.circle(depth_mm, centre, round(radius[k] * 16), 0, -1, cv2.LINE_8, 4)
+        # np.rint rounds half to even like round(); 1/16 px positions (shift 4)
+        blobs = np.rint(np.stack([u, v, radius], axis=1) * 16).astype(np.int64).tolist()
+        for cu, cv, r in blobs:
+            cv2.circle(depth_mm, (cu, cv), r, 0, -1, cv2.LINE_8, 4)
 
     # ------------------------------------------------------------------ colour
     def color_frame(self, color: UInt8Array) -> UInt8Array:
         """Colour with Gaussian sensor noise of ``color_sigma`` grey levels."""
         if self.params.color_sigma <= 0:
             return color
-        draw = self.rng.integers(0, 256, color.shape, dtype=np.uint8)
+        draw = uniform_integers(self.rng, color.shape, np.uint8)
         up = cv2.LUT(draw, self._color_up)
         down = cv2.LUT(draw, self._color_down)
         return np.asarray(cv2.subtract(cv2.add(color, up), down), np.uint8)
+
+
+def uniform_integers(
+    rng: np.random.Generator, shape: tuple[int, ...], dtype: type[np.uint8] | type[np.uint16]
+) -> np.ndarray:
+    """``rng.integers(0, 2**bits, shape, dtype)`` over the whole range of an 8- or 16-bit
+    type, the same values at about half the cost: numpy cuts them from 32-bit draws,
+    low bits first, which is these draws' little-endian bytes."""
+    count = math.prod(shape)
+    if sys.byteorder != "little":
+        return rng.integers(0, np.iinfo(dtype).max + 1, shape, dtype=dtype)
+    words = -(-count * np.dtype(dtype).itemsize // 4)
+    return rng.integers(0, 2**32, words, dtype=np.uint32).view(dtype)[:count].reshape(shape)
 
 
 def _ksize(sigma: float) -> int:

@@ -26,7 +26,6 @@ from typing import Any
 from dough_framework.servers.widowx_bridge import protocol
 
 from dough_framework import __version__, hookimpl
-from dough_framework.config import WorkspaceParams
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.clock import monotonic_clock
@@ -292,7 +291,7 @@ class WidowXActuator:
                 f"{protocol.TOKEN_ENV} or actuator.token_file to the bridge's token"
             )
         self.params = params
-        self.box = WorkspaceParams(**ctx.section("workspace"))
+        self.box = ctx.run.workspace
         self.arm = WidowX250s()
         self.link = BridgeLink(params.host, params.port, token, params.connect_timeout_s)
         self.simulated = self.link.hello.get("clock") == "simulated"

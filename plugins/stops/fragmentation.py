@@ -13,11 +13,11 @@ def dough_should_stop(
 ) -> str | None:
     """Stop when more than ``stop.max_fragments`` pieces of at least
     ``stop.min_fragment_area_m2`` are seen."""
-    params = ctx.section("stop")
-    if observation is None or not params.get("enabled", True):
+    params = ctx.run.stop
+    if observation is None or not params.enabled:
         return None
-    min_area = float(params.get("min_fragment_area_m2", 1.0e-4))
+    min_area = params.min_fragment_area_m2
     pieces = sum(1 for area in observation.fragment_areas_m2 if area >= min_area)
-    if pieces > int(params.get("max_fragments", 1)):
+    if pieces > params.max_fragments:
         return f"fragmented: {pieces} pieces"
     return None

@@ -20,4 +20,4 @@ def outside_workspace(stroke: Stroke, box: WorkspaceParams) -> str | None:
 @hookimpl(trylast=True)
 def dough_veto_stroke(stroke: Stroke, ctx: RunContext) -> str | None:
     """The workspace box of ``workspace`` in the run config."""
-    return outside_workspace(stroke, WorkspaceParams(**ctx.section("workspace")))
+    return outside_workspace(stroke, ctx.run.workspace)

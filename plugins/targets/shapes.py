@@ -21,7 +21,7 @@ from dough_framework.registry import Register
 
 
 def _perception(ctx: RunContext) -> PerceptionParams:
-    return PerceptionParams(**ctx.section("perception"))
+    return ctx.run.perception
 
 
 def make_circle(params: CircleTargetParams, ctx: RunContext) -> TargetFinder:
