@@ -24,6 +24,8 @@ IOU_MODES = ("metric", "pixel")
 #: A fragment is dough when at least this share of its cloud points stand
 #: ``min_dough_height_m`` above the plate (a print's depth noise gives almost none).
 SOLID_FRACTION = 0.1
+#: At most about this many cloud points are looked at for that share (evenly strided).
+SOLID_SAMPLES = 4000
 
 
 class NoDough(PerceptionError):
@@ -147,6 +149,7 @@ class Perception:
         if min_h <= 0 or len(box) == 0:
             return [True] * n
         h, w = labels.shape
+        box = box[:: max(1, len(box) // SOLID_SAMPLES)]  # a share needs no more points
         uv = np.rint(self.rig.plate_to_pixel(box[:, :2], frame)).astype(np.int64)
         inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
         label = labels[uv[inside, 1], uv[inside, 0]]

@@ -1,0 +1,58 @@
+"""The simulated camera's shortcuts give exactly what the direct computation gives."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from dough_framework.sim.camera import CameraParams, SimCamera
+from dough_framework.sim.heightfield import HeightField
+from dough_framework.sim.sensor_noise import uniform_integers
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
+@pytest.mark.parametrize("shape", [(480, 640, 3), (7, 5, 3), (1,), (3, 3)])
+def test_uniform_integers_are_the_generators_integers(
+    dtype: type[np.uint8] | type[np.uint16], shape: tuple[int, ...]
+) -> None:
+    ours, numpys = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(3):  # and the generator goes on the same
+        fast = uniform_integers(ours, shape, dtype)
+        direct = numpys.integers(0, np.iinfo(dtype).max + 1, shape, dtype=dtype)
+        assert fast.dtype == dtype and fast.shape == shape
+        np.testing.assert_array_equal(fast, direct)
+    assert ours.random() == numpys.random()
+
+
+@pytest.mark.parametrize("sigma", [0.5, 1.7])
+def test_blur_of_the_drawn_boxes_is_the_blur_of_the_frame(sigma: float) -> None:
+    cam = SimCamera(CameraParams(blur_sigma_px=sigma), np.random.default_rng(0))
+    outline = np.array([[0.12, -0.04], [0.22, -0.04], [0.22, 0.05], [0.12, 0.05]])
+    sheet = cam._sheet_with_outline(outline)
+    rng = np.random.default_rng(1)
+    height, width = sheet.shape[:2]
+    for _ in range(20):
+        color = sheet.copy()
+        boxes = []
+        for _ in range(int(rng.integers(1, 3))):  # boxes anywhere, at the edges too
+            v0, u0 = int(rng.integers(0, height - 1)), int(rng.integers(0, width - 1))
+            v1 = min(v0 + int(rng.integers(1, 150)), height)
+            u1 = min(u0 + int(rng.integers(1, 150)), width)
+            color[v0:v1, u0:u1] = rng.integers(0, 256, (v1 - v0, u1 - u0, 3), dtype=np.uint8)
+            boxes.append((v0, v1, u0, u1))
+        expected = cv2.GaussianBlur(color, (0, 0), sigma)
+        np.testing.assert_array_equal(cam._blurred(color, outline, boxes), expected)
+
+
+def test_rendered_frame_blur_matches_a_whole_frame_blur() -> None:
+    """A frame of a dough and the pin, with the noise off: the window-only blur equals
+    blurring the unblurred frame whole."""
+    params = CameraParams(enable_noise=False)
+    field = HeightField(np.zeros((200, 200)), 0.001, (0.07, -0.09))
+    field.h[60:140, 70:130] = 0.015
+    sharp = SimCamera(CameraParams(enable_noise=False, blur_sigma_px=0.0), np.random.default_rng(0))
+    blurred = SimCamera(params, np.random.default_rng(0))
+    unblurred, _ = sharp.render(field, (48, 76, 13), None)
+    color, _ = blurred.render(field, (48, 76, 13), None)
+    np.testing.assert_array_equal(color, cv2.GaussianBlur(unblurred, (0, 0), params.blur_sigma_px))
