@@ -111,3 +111,12 @@ def test_the_documented_order_names_every_loop_hook() -> None:
     assert [h for h in named if h in OBSERVED] == [h for h in OBSERVED if h in named], (
         "the module docstring lists the hooks out of order"
     )
+
+
+def test_the_hook_reference_page_is_current() -> None:
+    from dough_framework.hook_reference import render
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "HOOKS.md"
+    assert page.read_text() == render(), (
+        "docs/HOOKS.md is stale: python -m dough_framework.hook_reference > docs/HOOKS.md"
+    )
