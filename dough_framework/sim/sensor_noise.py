@@ -85,7 +85,7 @@ class SensorNoise:
         """Disparity noise (subpixel steps) on the depth imager grid, at colour size."""
         p = self.params
         draw = uniform_integers(self.rng, self.depth_shape, np.uint16)
-        noise = np.take(self._normal16, draw)
+        noise = self._normal16.take(draw)
         if p.noise_corr_px > 0:
             k = _ksize(p.noise_corr_px)
             noise = cv2.GaussianBlur(noise, (k, k), p.noise_corr_px)
