@@ -145,8 +145,6 @@ class SimWorld:
             return
         scene = self.scene or SceneParams()
         arm = self.arm_params or ArmParams()
-        if scene.grid_cell_m <= 0 or scene.grid_cell_m > 0.002:
-            raise ConfigError(f"grid_cell_m must be in (0, 0.002] m, got {scene.grid_cell_m}")
         centre = (float(scene.dough.center_m[0]), float(scene.dough.center_m[1]))
         self.field: HeightField = moulded_cylinder(
             scene.grid_size_m,
