@@ -53,11 +53,7 @@ class Perception:
                 f"perception.iou_mode must be one of {', '.join(IOU_MODES)}, "
                 f"got {params.iou_mode!r}"
             )
-        if (
-            len(params.crop_min) != 3
-            or len(params.crop_max) != 3
-            or any(lo >= hi for lo, hi in zip(params.crop_min, params.crop_max, strict=True))
-        ):
+        if any(lo >= hi for lo, hi in zip(params.crop_min, params.crop_max, strict=True)):
             raise ConfigError("perception.crop_min/crop_max must be [x, y, z] with min < max")
         self.rig = rig
         self.params = params
