@@ -128,11 +128,17 @@ def policy_section(
         )
         for policy in names:
             s = _summary(by_policy[(material, target, policy)], heuristic)
+            reach = (
+                "– | –"
+                if policy == "heuristic"
+                else f"{fmt(s['reach_rolls'], 1)} ({s['reached']}/{s['n']}) "
+                f"| {fmt(100 * s['reach_share'], 0)} %"
+            )
             md.append(
                 f"| {label('material', material)} | {label('target', target)} | {policy} "
                 f"| {s['n']} | {_pm(s['final'])} | {_pm(s['at100'])} | {_pm(s['at200'])} "
-                f"| {fmt(s['rolls'], 1)} | {fmt(s['reach_rolls'], 1)} ({s['reached']}/{s['n']}) "
-                f"| {fmt(100 * s['reach_share'], 0)} % | {fmt(s['prediction_mae'])} |"
+                f"| {fmt(s['rolls'], 1)} | {reach} "
+                f"| {fmt(s['prediction_mae'])} |"
             )
             data.append(
                 {
