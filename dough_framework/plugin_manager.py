@@ -268,6 +268,8 @@ def build_plugin_manager(
     if folder is not None:
         pm.load_folder(folder)
     for i, plugin in enumerate(extra):
+        if pm.is_registered(plugin):  # installed, and loaded from its entry point already
+            continue
         label = getattr(plugin, "__name__", type(plugin).__name__)
         pm._try_add(functools.partial(_same, plugin), f"extra:{i}:{label}", ("extra", "0"))
     return pm
