@@ -24,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
+from dough_framework.experiments import sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
@@ -139,6 +140,7 @@ def main(overrides: list[str]) -> int:
     pm = build_plugin_manager()
     store_configs(pm)
     _MAIN_PM[:] = [pm]
+    sweep_check.install()  # a sweep checks a covering subset of its jobs up front
     argv = sys.argv
     exit_status = f"+hydra.callbacks.exit_status._target_={__name__}.SweepExitStatus"
     sys.argv = ["dough run", *search_path_overrides(pm), *overrides, exit_status]

@@ -16,6 +16,7 @@ basic sweeper's grid in ``multirun.yaml``.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -160,17 +161,25 @@ def read_job(path: Path) -> JobState:
     return JobState(path, state, error, float(wall) if wall is not None else None, ended)
 
 
+@functools.lru_cache(maxsize=16)
+def _grid_total(multirun: Path, mtime_ns: int) -> int | None:
+    """Jobs of the sweep in ``multirun`` as of ``mtime_ns`` (parsed once per process:
+    a worker reads its sweep at the end of every job)."""
+    try:
+        cfg = OmegaConf.load(multirun)
+        return sweep_grid_size(cfg) if isinstance(cfg, DictConfig) else None
+    except Exception:  # a truncated or foreign multirun.yaml: counts stay unknown
+        return None
+
+
 def read_sweep(path: Path) -> SweepState:
     """Read a sweep folder (the one holding ``multirun.yaml``)."""
     multirun = path / "multirun.yaml"
     total = started = None
     if multirun.is_file():
-        started = multirun.stat().st_mtime
-        try:
-            cfg = OmegaConf.load(multirun)
-            total = sweep_grid_size(cfg) if isinstance(cfg, DictConfig) else None
-        except Exception:  # a truncated or foreign multirun.yaml: counts stay unknown
-            total = None
+        stat = multirun.stat()
+        started = stat.st_mtime
+        total = _grid_total(multirun, stat.st_mtime_ns)
     jobs = sorted(p.parent for p in path.glob("**/.hydra") if p.parent != path)
     return SweepState(path, total, started, [read_job(j) for j in jobs])
 
