@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.planning import Planner, PressParams
+from dough_framework.planning import Planner
 from dough_framework.registry import Params, Register
 from dough_framework.types import IterationRecord, Observation, Plan, Target
 
@@ -43,7 +43,7 @@ def make_heuristic(params: HeuristicParams, ctx: RunContext) -> HeuristicPolicy:
             start=ctx.create("start_points", ctx.section("start_point")),
             end=ctx.create("end_points", ctx.section("end_point")),
             shrink=ctx.create("shrink", ctx.section("shrink")),
-            press=PressParams(**ctx.section("press")),
+            press=ctx.run.press,
             names={
                 k: str(ctx.section(k).get("name")) for k in ("start_point", "end_point", "shrink")
             },
