@@ -21,9 +21,13 @@ def _rng(seed: int) -> np.random.Generator:
 
 @pytest.mark.parametrize("name", material_names())
 def test_spread_zero_gives_the_preset_exactly(name: str) -> None:
-    preset = load_material(name)
-    assert preset.spread == 0.0
+    preset = dataclasses.replace(load_material(name), spread=0.0)
     assert preset.drawn(_rng(0)) == preset
+
+
+@pytest.mark.parametrize("name", material_names())
+def test_every_preset_varies_from_run_to_run(name: str) -> None:
+    assert 0.0 < load_material(name).spread <= 0.6  # the calibration's bounds
 
 
 @pytest.mark.parametrize("name", material_names())
@@ -68,14 +72,14 @@ def _start(shape: InitialShape, seed: int, tilt_seed: int) -> np.ndarray:
 
 
 def test_no_tilt_leaves_the_start_bit_identical_whatever_the_tilt_stream() -> None:
-    shape = InitialShape()
+    shape = InitialShape(tilt_sigma_m=0.0)
     assert np.array_equal(_start(shape, 0, 0), _start(shape, 0, 1))
     field = moulded_cylinder(0.1, 0.001, tuple(target_center()), shape, _rng(0))
     assert np.array_equal(field.h, _start(shape, 0, 0))
 
 
 def test_the_tilt_comes_from_its_own_stream_and_tilts_the_top() -> None:
-    flat = _start(InitialShape(), 0, 0)
+    flat = _start(InitialShape(tilt_sigma_m=0.0), 0, 0)
     tilted = [_start(InitialShape(tilt_sigma_m=0.003), 0, k) for k in (0, 0, 1)]
     assert np.array_equal(tilted[0], tilted[1])
     assert not np.array_equal(tilted[0], tilted[2])

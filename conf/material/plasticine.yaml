@@ -1,6 +1,7 @@
 # plasticine: calibrated by `dough calibrate` against the real exp01 logs.
 # Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
-# The other fields are priors (docs/SIMULATOR.md).
+# The other fields are priors (docs/SIMULATOR.md); spread 0.27 is Play-Doh's fitted
+# value, not fitted for plasticine.
 # Fit error (mean curves of all start methods, seeds [0, 1, 2]):
 # IoU RMSE 0.028, max height RMSE 2.16 mm.
 defaults:
@@ -25,6 +26,7 @@ spring_back: 0.05
 crack_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
+spread: 0.27
 fit:
   fitted:
   - flow_stress_pa

@@ -1,8 +1,9 @@
 # play_doh: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, sink_slope, bow_wave.
+# Fitted: flow_stress_pa, sink_slope, bow_wave, spread.
 # The other fields are priors (docs/SIMULATOR.md).
-# Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.024, max height RMSE 1.95 mm.
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5]):
+# IoU RMSE 0.028, max height RMSE 2.09 mm, height at S RMSE 2.68 mm;
+# spread RMSE: iou 0.0194, max_height_mm 0.935, height_at_s_mm 0.837.
 defaults:
   - base
   - _self_
@@ -25,15 +26,23 @@ spring_back: 0.02
 crack_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
+spread: 0.27
 fit:
   fitted:
   - flow_stress_pa
   - sink_slope
   - bow_wave
+  - spread
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 3
-  iou_rmse: 0.0236
-  max_height_rmse_mm: 1.955
+    sim N = 6
+  iou_rmse: 0.0282
+  max_height_rmse_mm: 2.093
+  height_at_s_rmse_mm: 2.678
+  sd_rmse:
+    iou: 0.0194
+    max_height_mm: 0.9351
+    height_at_s_mm: 0.8368
+  objective: 5.948
   rolls_error: null
   final_iou_error: null
-  evaluations: 44
+  evaluations: 7

@@ -2,8 +2,8 @@
 
 The paper moulds a 5.6 cm x 1.6 cm cylinder; the real logs start at 16-23 mm max
 height and IoU 0.30-0.32 against T4.0 (radius 50.8 mm), i.e. a blob of about 28 mm
-radius lying roughly centred on the target. The nominal shape here (27 mm radius,
-17.5 mm high, 40 cm^3 like the paper's cylinder) reads IoU 0.31 and 18 mm through the
+radius lying roughly centred on the target. The nominal shape here (27.3 mm radius,
+16.8 mm high, 39 cm^3 like the paper's cylinder) reads IoU 0.31 and 19 mm through the
 simulated camera and perception: the grid's walls (at most 80 deg) add a skirt. Each
 run draws its own radius, height, edge rounding, centre offset and a few low-order
 wobbles of the rim and the top from the world's generator, so N = 3 runs differ.
@@ -32,18 +32,18 @@ class InitialShape:
     """Nominal moulded cylinder (centred at ``center_m``, base xy) and the spread
     (1 sigma) of its seeded variations."""
 
-    radius_m: float = 0.027
-    height_m: float = 0.0175
+    radius_m: float = 0.0273
+    height_m: float = 0.0168
     edge_radius_m: float = 0.004
     center_m: list[float] = field(default_factory=target_center)
-    radius_sigma_m: float = 0.0008
-    height_sigma_m: float = 0.0008
+    radius_sigma_m: float = 0.0003
+    height_sigma_m: float = 0.0006
     edge_sigma_m: float = 0.001
     offset_sigma_m: float = 0.0015
     wobble_m: float = 0.0006  # rim wobble amplitude (modes 2-4) and top tilt/dome
     #: 1-sigma (per axis) of how much higher the top is at the rim than at the centre
     #: on one side: the re-moulded dough pressed down unevenly by hand.
-    tilt_sigma_m: float = 0.0
+    tilt_sigma_m: float = 0.0022
 
     def __post_init__(self) -> None:
         check_params(self, "sensor.dough.")

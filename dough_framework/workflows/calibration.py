@@ -360,8 +360,11 @@ def fit_material(
 
     def objective(u: FloatArray) -> float:
         trial = material_at(u)
-        err = fit_error(real, simulator.curves(trial, starts), use_rolls)
         values = {name: getattr(trial, name) for name in fields}
+        for seen, seen_err in history:  # the bounds clip Nelder-Mead onto points it had
+            if seen == values:
+                return seen_err.objective
+        err = fit_error(real, simulator.curves(trial, starts), use_rolls)
         history.append((values, err))
         shown = ", ".join(f"{k}={v:.4g}" for k, v in values.items())
         report(f"  [{len(history):2d}] {shown}: {describe(err)}")
@@ -384,5 +387,6 @@ def fit_material(
         },
     )
     best_values, best_err = min(history, key=lambda item: item[1].objective)
+    best_values = {name: float(f"{v:.6g}") for name, v in best_values.items()}
     best = dataclasses.replace(start, **best_values)  # type: ignore[arg-type]
     return FitResult(best, best_err, len(history), history)
