@@ -62,6 +62,7 @@ class Frame:
     camera_to_base: FloatArray | None = None
     points_camera: FloatArray | None = None
     tactile_n: float | None = None
+    tactile_saturated: bool = False  # the sensor was at full scale: tactile_n is a lower bound
 
 
 @dataclass

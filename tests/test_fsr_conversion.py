@@ -11,9 +11,12 @@ from dough_framework.hardware.fsr import (
     Divider,
     adc_to_newtons,
     adc_to_voltage,
+    full_scale_newtons,
     is_saturated,
+    reading_newtons,
     resistance_to_grams,
     resistance_to_newtons,
+    saturation_adc,
     voltage_to_resistance,
 )
 
@@ -62,3 +65,25 @@ def test_force_grows_with_the_count() -> None:
     # a larger reference resistor reads the same force at a higher count
     big = Divider(r_ref_ohm=10_000.0)
     assert adc_to_newtons(600, big) < adc_to_newtons(600, PAPER)
+
+
+def test_a_saturated_count_gives_a_finite_lower_bound_and_a_flag() -> None:
+    assert adc_to_newtons(1023, PAPER) == math.inf  # the conversion itself has the limit
+    force, saturated = reading_newtons(1023, PAPER)
+    assert saturated and math.isfinite(force) and force == full_scale_newtons(PAPER)
+    assert force == adc_to_newtons(1022, PAPER)  # the largest force the divider resolves
+    below, flagged = reading_newtons(1022, PAPER)
+    assert not flagged and below == force
+    assert reading_newtons(0, PAPER) == (0.0, False)
+
+
+def test_an_adc_reference_above_the_supply_saturates_below_full_scale() -> None:
+    low_supply = Divider(r_ref_ohm=3000.0, v_cc=3.3, adc_ref_v=5.0)
+    first = saturation_adc(low_supply)
+    assert adc_to_voltage(first, low_supply) >= 3.3 > adc_to_voltage(first - 1, low_supply)
+    assert is_saturated(first, low_supply) and not is_saturated(first - 1, low_supply)
+    assert math.isfinite(full_scale_newtons(low_supply))
+    for adc in range(first, 1024):
+        force, saturated = reading_newtons(adc, low_supply)
+        assert saturated and math.isfinite(force)
+    assert saturation_adc(PAPER) == 1023

@@ -7,9 +7,11 @@ of the FSR conductance ``G = 1 / R_FSR`` (Siemens):
 - ``R_FSR <= 600 Ohm``: ``F[g] = (G - 0.00075) / 3.2639e-7``
 - otherwise: ``F[g] = G / 6.42857e-7``
 
-All functions are pure; the limits (no contact: infinite resistance, zero force;
-full scale: zero resistance, infinite force) are returned as ``math.inf`` / 0 so the
-caller decides what a saturated reading means.
+All functions are pure. The conversions return the limits as they are (no contact:
+infinite resistance, zero force; full scale: zero resistance, infinite force);
+:func:`reading_newtons` is what a reading stores: a finite force and whether the count
+was saturated (its force is then the full-scale force, a lower bound), so nothing
+non-finite reaches a JSON writer.
 """
 
 from __future__ import annotations
@@ -74,6 +76,26 @@ def adc_to_newtons(adc: int, divider: Divider) -> float:
     return resistance_to_newtons(voltage_to_resistance(adc_to_voltage(adc, divider), divider))
 
 
+def saturation_adc(divider: Divider) -> int:
+    """The lowest count that saturates: the ADC's full scale, or the count at which the
+    divider output reaches V_CC (an ADC reference above V_CC)."""
+    at_vcc = math.ceil(divider.v_cc / divider.reference_v * divider.adc_max - 1e-9)
+    return max(1, min(divider.adc_max, at_vcc))
+
+
 def is_saturated(adc: int, divider: Divider) -> bool:
     """True when the reading sits at full scale (the force is beyond what R_ref resolves)."""
-    return adc >= divider.adc_max
+    return adc >= saturation_adc(divider)
+
+
+def full_scale_newtons(divider: Divider) -> float:
+    """The largest force the divider resolves: that of the count just below saturation."""
+    return adc_to_newtons(saturation_adc(divider) - 1, divider)
+
+
+def reading_newtons(adc: int, divider: Divider) -> tuple[float, bool]:
+    """(force in newtons, saturated) of a count, always finite: a saturated count gives
+    :func:`full_scale_newtons`, the least force it can mean."""
+    if is_saturated(adc, divider):
+        return full_scale_newtons(divider), True
+    return adc_to_newtons(adc, divider), False

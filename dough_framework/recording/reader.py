@@ -254,6 +254,7 @@ def _frame(meta: dict[str, Any], msgs: dict[str, Any]) -> tuple[Frame | None, st
         camera_to_base=None if c2b is None else np.asarray(c2b, dtype=np.float64).reshape(4, 4),
         points_camera=None if points is None else fx.points_from_message(points),
         tactile_n=none_or_float(meta["tactile_n"]),
+        tactile_saturated=bool(meta.get("tactile_saturated", False)),  # older files lack it
     )
     if frame.color.ndim != 3:
         return None, "colour image is not 3-channel"

@@ -123,9 +123,14 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                 "description": "the exact 4x4 extrinsic",
             },
             "tactile_n": {**_NUMBER_OR_NULL, "description": "tactile force, newtons"},
+            "tactile_saturated": {
+                **_BOOLEAN,
+                "description": "the sensor was at full scale: tactile_n is a lower bound",
+            },
             "source": _STRING,
         },
         "what a capture holds (the images follow on /camera/*)",
+        optional=("tactile_saturated",),  # recordings before it lack it: read as false
     ),
     "dough.Observation": _object(
         {

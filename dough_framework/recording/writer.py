@@ -140,6 +140,7 @@ class RecordingWriter:
             "depth_scale": None if frame.intrinsics is None else frame.intrinsics.depth_scale,
             "camera_to_base": frame.camera_to_base,
             "tactile_n": frame.tactile_n,
+            "tactile_saturated": frame.tactile_saturated,
             "source": source,
         }
         self.write_json(Topic.FRAME, meta, frame.stamp)

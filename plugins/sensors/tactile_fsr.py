@@ -4,12 +4,18 @@ Two ways to use it:
 
 - standalone, :class:`FsrReader` (what ``dough tactile`` uses): opens the serial port,
   waits for the board's ``READY`` line (opening the port resets an UNO), then a reader
-  thread parses ``F,<seq>,<adc>`` lines into :class:`TactileReading` values with force
-  from ``dough_framework.hardware.fsr`` and monotonic timestamps;
+  thread parses ``F,<seq>,<adc>*XX`` lines into :class:`TactileReading` values with
+  force from ``dough_framework.hardware.fsr`` and monotonic timestamps;
 - as the run's sensor, ``sensor=tactile_fsr sensor.camera=realsense``: it wraps the
   camera sensor named by ``camera`` (built with ``camera_params``) and writes the latest
-  force into each frame's ``tactile_n``, so recordings keep the tactile reading of every
-  capture.
+  force into each frame's ``tactile_n`` (and ``tactile_saturated``), so recordings keep
+  the tactile reading of every capture.
+
+Firmware 1.1.0 ends every line with ``*XX``, the XOR of the payload bytes in two hex
+digits (NMEA style); a line whose checksum does not match, or that lacks one after a
+checksummed ``READY``, is rejected (``LinkStats.corrupt``). Firmware 1.0.x sent no
+checksums: its lines are still read, flagged (``TactileReading.checked`` false), with
+one warning per reader.
 
 The port is anything ``serial.serial_for_url`` opens: a device path (``/dev/ttyACM0``),
 ``socket://host:port`` (a serial-over-TCP server), ``loop://``.
@@ -19,9 +25,12 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import functools
+import operator
 import re
 import threading
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -34,9 +43,8 @@ from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.clock import monotonic_clock
 from dough_framework.hardware.fsr import (
     Divider,
-    adc_to_newtons,
     adc_to_voltage,
-    is_saturated,
+    reading_newtons,
     voltage_to_resistance,
 )
 from dough_framework.registry import Params
@@ -46,13 +54,33 @@ BAUDRATE = 115200  # the one rate of firmware/fsr_reader
 READY_TAG = b"READY,fsr_reader,"
 _READING_RE = re.compile(rb"^F,(\d{1,10}),(\d{1,5})$")
 _VERSION_RE = re.compile(rb"^[0-9A-Za-z.+\-]{1,32}$")
+_CHECKSUM_RE = re.compile(rb"^(.*)\*([0-9A-F]{2})$", re.DOTALL)
 _MAX_LINE = 64  # bytes; longer runs without a newline are garbage
+
+
+def checksum(payload: bytes) -> int:
+    """The firmware's line checksum: the XOR of every payload byte."""
+    return functools.reduce(operator.xor, payload, 0)
+
+
+def split_checksum(line: bytes) -> tuple[bytes, bool | None]:
+    """(payload, whether its ``*XX`` checksum matches); None when the line has none."""
+    match = _CHECKSUM_RE.match(line)
+    if match is None:
+        return line, (False if b"*" in line else None)
+    payload = match.group(1)
+    return payload, checksum(payload) == int(match.group(2), 16)
 
 
 @dataclass(frozen=True)
 class TactileReading:
     """One line of the board, converted: raw count, divider voltage, FSR resistance,
-    force (N), the board's sequence number and the host's monotonic stamp (s)."""
+    force (N), the board's sequence number and the host's monotonic stamp (s).
+
+    ``force_n`` is always finite: a saturated count (``saturated``) stores the
+    full-scale force, the least force it can mean. ``checked`` says the line carried a
+    matching checksum (false only for firmware 1.0.x, which sends none).
+    """
 
     seq: int
     adc: int
@@ -61,20 +89,24 @@ class TactileReading:
     force_n: float
     stamp: float
     saturated: bool
+    checked: bool = True
 
 
 @dataclass
 class LinkStats:
-    """Counters of the serial link: good readings, garbage or partial lines, readings
+    """Counters of the serial link: good readings, garbage or partial lines, lines
+    rejected by their checksum (or lacking one from a checksumming firmware), readings
     lost (gaps in the sequence numbers), board resets seen, lines before the first
-    ``READY``."""
+    ``READY``; the firmware's version and whether it sends checksums."""
 
     readings: int = 0
     garbage: int = 0
+    corrupt: int = 0
     dropped: int = 0
     resets: int = 0
     before_ready: int = 0
     firmware_version: str = ""
+    checksummed: bool = False
 
 
 class FsrReader:
@@ -127,6 +159,13 @@ class FsrReader:
                 f"{ready_timeout_s:g} s; flash firmware/fsr_reader/fsr_reader.ino and check "
                 f"the baud rate ({baudrate})"
             )
+        if not self.stats.checksummed:
+            warnings.warn(
+                f"FSR board on {port}: firmware {self.stats.firmware_version} sends no "
+                "checksums, so a corrupted line cannot be told from a reading (its readings "
+                "are flagged checked=False); flash firmware/fsr_reader/fsr_reader.ino",
+                stacklevel=2,
+            )
 
     # ------------------------------------------------------------ reader thread
     def _run(self) -> None:
@@ -166,16 +205,23 @@ class FsrReader:
             self._cond.notify_all()
 
     def _handle_line(self, line: bytes) -> None:
+        if len(line) > _MAX_LINE:  # however it arrived, an overlong line is garbage
+            self._count_bad()
+            return
         at = line.find(READY_TAG)
         if at >= 0:
             if at > 0:  # a line cut off by the reset
                 self._count_bad()
-            self._handle_ready(line[at + len(READY_TAG) :])
+            self._handle_ready(line[at:])
             return
         if not self._ready.is_set():
             self.stats.before_ready += 1
             return
-        match = _READING_RE.match(line)
+        payload, good = split_checksum(line)
+        if good is False or (good is None and self.stats.checksummed):
+            self.stats.corrupt += 1
+            return
+        match = _READING_RE.match(payload)
         if match is None:
             self.stats.garbage += 1
             return
@@ -189,7 +235,7 @@ class FsrReader:
             else:  # counting restarted without a READY line: a reset we did not see
                 self.stats.resets += 1
         self._last_seq = seq
-        reading = self._convert(seq, adc, self._clock())
+        reading = self._convert(seq, adc, self._clock(), checked=bool(good))
         with self._cond:
             self._readings.append(reading)
             self.stats.readings += 1
@@ -201,26 +247,36 @@ class FsrReader:
         else:
             self.stats.before_ready += 1
 
-    def _handle_ready(self, version: bytes) -> None:
-        if _VERSION_RE.match(version) is None:
-            self._count_bad()
+    def _handle_ready(self, line: bytes) -> None:
+        """A ``READY,fsr_reader,<version>[*XX]`` line: its checksum, if any, decides
+        whether the firmware's readings must carry one."""
+        payload, good = split_checksum(line)
+        version = payload[len(READY_TAG) :]
+        if good is False or _VERSION_RE.match(version) is None:
+            if good is False and self._ready.is_set():
+                self.stats.corrupt += 1
+            else:
+                self._count_bad()
             return
         if self._ready.is_set():
             self.stats.resets += 1
         self.stats.firmware_version = version.decode("ascii")
+        self.stats.checksummed = bool(good)
         self._last_seq = None
         self._ready.set()
 
-    def _convert(self, seq: int, adc: int, stamp: float) -> TactileReading:
+    def _convert(self, seq: int, adc: int, stamp: float, checked: bool) -> TactileReading:
         voltage = adc_to_voltage(adc, self.divider)
+        force, saturated = reading_newtons(adc, self.divider)
         return TactileReading(
             seq=seq,
             adc=adc,
             voltage=voltage,
             resistance_ohm=voltage_to_resistance(voltage, self.divider),
-            force_n=adc_to_newtons(adc, self.divider),
+            force_n=force,
             stamp=stamp,
-            saturated=is_saturated(adc, self.divider),
+            saturated=saturated,
+            checked=checked,
         )
 
     # ------------------------------------------------------------ public API
@@ -287,7 +343,8 @@ class FsrReader:
 
 
 class TactileCamera:
-    """A camera sensor whose frames also carry the latest FSR force (``tactile_n``)."""
+    """A camera sensor whose frames also carry the latest FSR force (``tactile_n``, and
+    ``tactile_saturated`` when it is the full-scale lower bound)."""
 
     def __init__(self, camera: Any, reader: FsrReader) -> None:
         self.camera = camera
@@ -295,7 +352,9 @@ class TactileCamera:
 
     def capture(self) -> Frame:
         frame: Frame = self.camera.capture()
-        frame.tactile_n = self.reader.latest().force_n
+        reading = self.reader.latest()
+        frame.tactile_n = reading.force_n
+        frame.tactile_saturated = reading.saturated
         return frame
 
     def close(self) -> None:
