@@ -88,15 +88,8 @@ def test_a_run_calls_the_hooks_in_the_documented_order(tmp_path: Path) -> None:
     config = compose_config(["observers=[]", "max_rolls=2", "+resolution=qvga"], pm)
     result = run_episode(config, tmp_path, pm)
     assert result.stop_reason == "max rolls"
-    rolling = [
-        "dough_after_capture",
-        "dough_after_evaluate",
-        "dough_should_stop",
-        "dough_after_plan",
-        "dough_veto_stroke",
-        "dough_after_roll",
-        "dough_iteration_end",
-    ]
+    once = ("dough_configure", "dough_run_start", "dough_run_end")
+    rolling = [h for h in OBSERVED if h not in once]  # an iteration that rolls
     first = ["dough_after_capture", "dough_run_start", *rolling[1:]]
     last = ["dough_after_capture", "dough_after_evaluate", "dough_iteration_end"]
     assert spy.calls == ["dough_configure", *first, *rolling, *last, "dough_run_end"]
