@@ -4,8 +4,8 @@
     .venv/bin/python scripts/make_fixtures.py NAME ...   # some of them
 
 Each fixture is one short simulated run (320 x 240 camera, a few rolls) recorded by
-the ``recorder`` observer; together they cover every built-in start-point, end-point
-and shrink policy and all three materials (tests/test_replay_fixtures.py checks that,
+the ``recorder`` observer; together they cover every built-in whole-plan, start-point,
+end-point and shrink policy and all three materials (tests/test_replay_fixtures.py checks that,
 and that every fixture replays without divergence). Refresh them only when a change of
 perception or planning is intended: see docs/RECORDINGS.md.
 """
@@ -63,6 +63,19 @@ FIXTURES: dict[str, list[str]] = {
         "end_point=current",
         "shrink=disabled",
         "target=t4_5",
+    ],
+    "play_doh_highest_point_target_gated": [
+        "material=play_doh",
+        "start_point=highest_point",
+        "end_point=target",
+        "shrink=gated",
+        "target=t3_5",
+        "sensor.dough.center_m=[0.126,0.006]",
+    ],
+    "plasticine_lookahead": [
+        "material=plasticine",
+        "policy=lookahead",
+        "max_rolls=3",
     ],
 }
 

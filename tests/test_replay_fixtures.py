@@ -40,6 +40,7 @@ def test_fixture_replays_without_divergence(path: Path, pm: DoughPluginManager) 
 def test_fixtures_cover_every_builtin_policy_and_material(pm: DoughPluginManager) -> None:
     configs = [read_recording(p).config for p in FIXTURES]
     for kind, key in (
+        ("policies", "policy"),
         ("start_points", "start_point"),
         ("end_points", "end_point"),
         ("shrink", "shrink"),
@@ -47,7 +48,7 @@ def test_fixtures_cover_every_builtin_policy_and_material(pm: DoughPluginManager
         builtin = {
             e.name for e in pm.registry(kind).entries() if e.distribution == "dough-framework"
         }
-        used = {c[key]["name"] for c in configs}
+        used = {c.get(key, {"name": "heuristic"})["name"] for c in configs}
         assert builtin <= used, f"no fixture uses {kind} {sorted(builtin - used)}"
     assert {c["material"]["name"] for c in configs} >= MATERIALS
 
@@ -56,8 +57,11 @@ def test_shrink_fixtures_do_shrink() -> None:
     for path in FIXTURES:
         rec = read_recording(path)
         shrink = rec.config["shrink"]["name"]
+        push = rec.config["shrink"].get("push", shrink)  # gated pushes with a side or forward push
         actions = {r.action for r in rec.records}
+        if rec.config.get("policy", {}).get("name", "heuristic") != "heuristic":
+            continue  # another policy plans without the shrink group
         if shrink != "disabled":
-            assert f"shrink_{shrink}" in actions, f"{path.name} never shrinks"
+            assert f"shrink_{push}" in actions, f"{path.name} never shrinks"
         else:
             assert actions <= {"roll", None}
