@@ -1,9 +1,9 @@
 """Seeded, bounded fuzzing of the WidowX bridge over loopback (the test and the bench).
 
 Each case is one hostile frame (random bytes, JSON-ish garbage, huge or non-finite
-numbers, deep nesting, wrong types in real messages, cut-off text, bad tags, bad
-lengths, truncated frames, unframed binary) on a fuzzing connection, most of which said
-``hello`` first. After each case a probe (a message with a sequence number far ahead,
+numbers, deep nesting, quote storms, wrong types in real messages, cut-off text, bad
+tags, bad lengths, truncated frames, unframed binary) on a fuzzing connection, most of
+which said ``hello`` first. After each case a probe (a message with a sequence number far ahead,
 which every state answers with error ``sequence`` and which changes nothing) must be
 answered, or the bridge must have closed the link; a truncated frame or unframed bytes
 end their connection instead (the bridge must then hang up). After each batch of cases:
@@ -215,9 +215,13 @@ def _huge(rng: random.Random, text: str) -> bytes:
 
 
 def _deep(rng: random.Random) -> bytes:
+    """Deep nesting, or a storm of quotes and escapes for the scan that measures it."""
     depth = rng.choice([17, 100, 1000, 5000, 30000])
-    if rng.random() < 0.5:
+    roll = rng.random()
+    if roll < 0.4:
         return b"[" * depth + b"]" * depth
+    if roll < 0.6:
+        return rng.choice([b'"', b"["]) + rng.choice([b'\\"', b'"\\', b'["', b"\\"]) * depth
     inner = b'{"v": 1, "seq": 1, "type": "status", "x": ' * min(depth, 1400)
     return inner + b"1" + b"}" * min(depth, 1400)
 

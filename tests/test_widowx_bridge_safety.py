@@ -4,6 +4,8 @@ weak tokens and the fail-safe reader."""
 
 from __future__ import annotations
 
+import json
+import random
 import socket
 import threading
 import time
@@ -129,8 +131,41 @@ def test_nesting_depth_ignores_brackets_inside_strings() -> None:
     assert protocol.nesting_depth(b'{"a": [1, {"b": "[[[[{{{{"}]}') == 3
     assert protocol.nesting_depth(b'{"a": "\\"[[[["}') == 1
     assert protocol.nesting_depth(b"[" * 100) == 100  # unterminated: counted
-    assert protocol.nesting_depth(b'"[[[[') == 4  # an unterminated string counts (over-estimate)
+    assert protocol.nesting_depth(b'["a", "[[[[') == 1  # the parser reads a string to its end
     assert protocol.nesting_depth(b"1") == 0
+
+
+def _depth(value: object) -> int:
+    if isinstance(value, list):
+        return 1 + max((_depth(v) for v in value), default=0)
+    if isinstance(value, dict):
+        return 1 + max((_depth(v) for v in value.values()), default=0)
+    return 0
+
+
+def test_nesting_depth_agrees_with_the_parsed_document() -> None:
+    rng = random.Random(13)
+
+    def document(level: int = 0) -> object:
+        roll = rng.random()
+        if level > 8 or roll < 0.3:
+            return rng.choice(['a["]{', '\\"[', 1, None, "}}", "\u005b"])
+        if roll < 0.65:
+            return [document(level + 1) for _ in range(rng.randint(0, 3))]
+        return {f"{rng.random()}[": document(level + 1) for _ in range(rng.randint(0, 3))}
+
+    for _ in range(2000):
+        value = document()
+        assert protocol.nesting_depth(json.dumps(value).encode()) == _depth(value)
+
+
+@pytest.mark.parametrize(
+    "body", [b'"' + b'\\"' * 30000, b'"\\' * 30000, b'["' * 30000, b'"a' * 32000]
+)
+def test_nesting_depth_takes_linear_time_on_quote_storms(body: bytes) -> None:
+    started = time.perf_counter()
+    protocol.nesting_depth(body)
+    assert time.perf_counter() - started < 0.5  # a quadratic scan took 40 s on 64 KiB
 
 
 def test_numbers_are_parsed_with_bounds() -> None:

@@ -109,15 +109,18 @@ class Decoder:
         return parse_body(body)
 
 
-_STRING_RE = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"', re.DOTALL)
+#: A JSON string, its closing quote optional (an unterminated one runs to the end): one
+#: left-to-right pass, linear in the body (no match is ever retried from inside another).
+_STRING_RE = re.compile(rb'"[^"\\]*(?:\\.[^"\\]*)*"?', re.DOTALL)
 _NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
 _OPENERS = b"[{"
 
 
 def nesting_depth(body: bytes) -> int:
-    """The deepest nesting of arrays and objects in a JSON text, without parsing it
-    (brackets inside strings do not count; an unterminated string counts its brackets,
-    which only over-estimates)."""
+    """The deepest nesting of arrays and objects in a JSON text, without parsing it, in
+    linear time. Strings are cut out the way a JSON parser reads them (left to right), so
+    brackets inside them do not count; up to the parser's first error it sees the same
+    brackets, so it never nests deeper than this."""
     brackets = _STRING_RE.sub(b"", body).translate(None, _NOT_BRACKETS)
     steps = (1 if c in _OPENERS else -1 for c in brackets)
     return max(itertools.accumulate(steps), default=0)
