@@ -75,3 +75,19 @@ def test_a_bridge_lost_mid_run_keeps_every_completed_iteration(tmp_path: Path) -
     assert [r.iteration for r in recording.records][:1] == [0]
     assert recording.records[0].roll is not None and recording.records[0].roll.ok
     assert bridge.backend.strokes_rolled == 1
+
+
+def test_the_lookahead_policy_runs_the_real_rig_code_path(tmp_path: Path) -> None:
+    """``policy=lookahead actuator=widowx``: the same policy, plans through the bridge."""
+    kernel = _kernel(tmp_path, ["max_rolls=2", "policy=lookahead", "+resolution=qvga"])
+    world = shared_world(kernel.ctx)
+    with running_bridge(world) as bridge:
+        kernel.config["actuator"]["port"] = bridge.address[1]
+        result = kernel.run()
+    assert result.stop_reason == "max rolls" and bridge.backend.strokes_rolled == 2
+    plans = [r.plan for r in result.records if r.plan is not None]
+    assert len(plans) == 2 and all(p.predicted_iou is not None for p in plans)
+    recording = read_recording(tmp_path / "recording.mcap")
+    assert [r.plan.predicted_iou for r in recording.records if r.plan] == [
+        p.predicted_iou for p in plans
+    ]
