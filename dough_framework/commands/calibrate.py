@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from dough_framework.errors import ConfigError
+from dough_framework.progress import Progress
 from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
 from dough_framework.workflows.calibration import (
     BOUNDS,
@@ -52,13 +53,34 @@ def _ints(text: str) -> list[int]:
         ) from None
 
 
+class _DefaultsShown(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except the unset ones (None, a flag's False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def add_parser(sub: Any) -> None:
-    parser = sub.add_parser("calibrate", help="fit the simulated materials to the real exp01 logs")
+    parser = sub.add_parser(
+        "calibrate",
+        help="fit the simulated materials to the real exp01 logs",
+        description=(
+            "Fit each material's preset to the real exp01 logs (T4.0, end point Target, "
+            "shrink disabled, the three start methods): a bounded Nelder-Mead search runs "
+            "these conditions through the kernel on the simulated rig and matches the mean "
+            "and spread of the IoU, max height and height at S per iteration. Writes the "
+            "best values and their fit errors into conf/material/<name>.yaml (--dry-run: "
+            "print only). A progress bar shows the evaluations done and the time left."
+        ),
+        formatter_class=_DefaultsShown,
+    )
     parser.add_argument("--logs", type=Path, default=DEFAULT_LOGS, help="folder of exp01 CSV logs")
     parser.add_argument(
         "--materials",
         default=",".join(FIT_FIELDS),
-        help="comma-separated materials to fit (default: all)",
+        help="comma-separated materials to fit",
     )
     parser.add_argument(
         "--fields",
@@ -135,7 +157,16 @@ def _calibrate(
         material, evaluations = preset, preset.fit.evaluations
     else:
         print(f"{name}: fitting {', '.join(fields)} to {len(real)} start methods of {args.logs}")
-        result = fit_material(preset, real, fitting, fields, args.max_evals, use_rolls)
+        with Progress(args.max_evals, f"{name}: fit", "evaluations") as bar:
+            result = fit_material(
+                preset,
+                real,
+                fitting,
+                fields,
+                args.max_evals,
+                use_rolls,
+                report=lambda line: bar.update(note=line.strip()),
+            )
         material, evaluations = result.material, result.evaluations
     sim = reporting.curves(material, list(real))
     error = fit_error(real, sim, use_rolls)

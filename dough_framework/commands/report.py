@@ -34,9 +34,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dough_framework.progress import Progress
     from dough_framework.report.build import build_report  # matplotlib: 0.5 s to import
 
-    report = build_report(args.dirs, args.out, synthetic=args.synthetic)
+    with Progress(None, "report: reading", "runs") as progress:
+        report = build_report(args.dirs, args.out, synthetic=args.synthetic, progress=progress)
     data = report.data
     counts = f"{len(data['runs'])} runs, {len(data['failed'])} failed"
     print(

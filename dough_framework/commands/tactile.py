@@ -27,6 +27,7 @@ from dough_framework.hardware.tactile import (
     summarise,
 )
 from dough_framework.perception.rig import target_center
+from dough_framework.progress import Progress
 
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
 
@@ -75,7 +76,11 @@ def run(args: argparse.Namespace) -> int:
     if args.real:
         measurements = _measure_real(args, params)
     else:
-        measurements = {m: measure_sim(m, params, args.seed) for m in args.materials}
+        measurements = {}
+        with Progress(len(args.materials), "tactile", "materials") as progress:
+            for material in args.materials:
+                measurements[material] = measure_sim(material, params, args.seed)
+                progress.update(note=f"{material}: {params.presses} presses")
     summaries = summarise(measurements, mapping)
     args.out.mkdir(parents=True, exist_ok=True)
     table = markdown_table(summaries, source)

@@ -24,12 +24,14 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.utils import JobReturn, JobStatus
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
+
+from dough_framework.progress import clear, draw, is_terminal, time_left_s, timing
 
 STATUS_FILE = "job_status.json"
 ERROR_FILE = "error.txt"
@@ -97,43 +99,41 @@ class SweepState:
     def count(self, state: str) -> int:
         return sum(1 for j in self.jobs if j.state == state)
 
+    @property
+    def finished(self) -> int:
+        return self.count("done") + self.count("failed")
+
     def time_left_s(self, now: float) -> float | None:
         """Remaining wall time at the sweep's average rate so far (None: unknown)."""
-        finished = self.count("done") + self.count("failed")
-        if self.total is None or self.started is None or finished == 0:
+        if self.started is None:
             return None
-        return max(now - self.started, 0.0) / finished * max(self.total - finished, 0)
+        return time_left_s(self.finished, self.total, now - self.started)
+
+    def over(self) -> bool:
+        """Every job of the grid has finished."""
+        return self.total is not None and self.finished >= self.total
 
     def line(self, now: float | None = None) -> str:
-        """The one-line status: done / running / failed / waiting and the time left."""
+        """The one-line status: finished / failed / running / waiting, the rate, the
+        elapsed time and the time left."""
         now = time.time() if now is None else now
-        done, failed, running = self.count("done"), self.count("failed"), self.count("running")
+        failed, running = self.count("failed"), self.count("running")
         total = "?" if self.total is None else str(self.total)
         name = (
             f"{self.path.parent.name}/{self.path.name}" if self.path.parent.name else self.path.name
         )
-        parts = [f"sweep {name}: {done + failed}/{total} finished"]
+        parts = [f"sweep {name}: {self.finished}/{total} finished"]
         parts.append(f"{failed} failed")
         parts.append(f"{running} running")
         if self.total is not None:
-            parts.append(f"{max(self.total - done - failed - running, 0)} waiting")
-        if self.started is not None:
+            parts.append(f"{max(self.total - self.finished - running, 0)} waiting")
+        if self.started is None:
+            parts.append("time left unknown")
+        else:
             ends = [j.ended for j in self.jobs if j.ended is not None]
-            over = self.total is not None and done + failed >= self.total
-            end = max(ends) if over and ends else now
-            parts.append(f"{_duration(end - self.started)} elapsed")
-        left = self.time_left_s(now)
-        parts.append("time left unknown" if left is None else f"about {_duration(left)} left")
+            end = max(ends) if self.over() and ends else now
+            parts += timing(self.finished, self.total, end - self.started, "runs")
         return ", ".join(parts)
-
-
-def _duration(seconds: float) -> str:
-    seconds = max(int(round(seconds)), 0)
-    minutes, secs = divmod(seconds, 60)
-    hours, minutes = divmod(minutes, 60)
-    if hours:
-        return f"{hours} h {minutes:02d} min"
-    return f"{minutes} min {secs:02d} s" if minutes else f"{secs} s"
 
 
 def read_job(path: Path) -> JobState:
@@ -185,14 +185,19 @@ def read_sweep(path: Path) -> SweepState:
 
 
 class SweepProgress(Callback):
-    """Hydra callback: a status file per job and a status line per finished job."""
+    """Hydra callback: a status file per job and the sweep's status as jobs end (a bar
+    redrawn in place on a terminal, a line per job otherwise), the final one once."""
 
     def __init__(self, stream: str = "stderr") -> None:
         self.stream = stream
         self._job_start: dict[str, float] = {}
 
+    @property
+    def _out(self) -> TextIO:
+        return sys.stderr if self.stream == "stderr" else sys.stdout
+
     def _print(self, text: str) -> None:
-        print(text, file=sys.stderr if self.stream == "stderr" else sys.stdout, flush=True)
+        print(text, file=self._out, flush=True)
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         total = sweep_grid_size(config)
@@ -218,10 +223,17 @@ class SweepProgress(Callback):
             status["return_value"] = value if isinstance(value, int | float | str) else None
         (out / STATUS_FILE).write_text(json.dumps(status, indent=1) + "\n")
         state = read_sweep(Path(str(config.hydra.sweep.dir)))
-        self._print(state.line())
+        if state.over():  # the sweep's end prints the final line
+            return
+        if is_terminal(self._out):
+            draw(self._out, state.line(), state.finished / state.total if state.total else None)
+        else:
+            self._print(state.line())
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         state = read_sweep(Path(str(config.hydra.sweep.dir)))
+        if is_terminal(self._out):
+            clear(self._out)
         self._print(state.line())
         for job in state.jobs:
             if job.state == "failed":

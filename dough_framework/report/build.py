@@ -24,6 +24,7 @@ from dough_framework.experiments.definitions import (
     label,
     synthetic_deformation,
 )
+from dough_framework.progress import Progress
 from dough_framework.report.figures import (
     experiment_figure,
     overview_figure,
@@ -242,13 +243,15 @@ def build_report(
     out: Path,
     synthetic: bool | None = None,
     synthetic_params: SyntheticParams | None = None,
+    progress: Progress | None = None,
 ) -> Report:
     """Collect the runs under ``roots`` and write the report into ``out``.
 
-    ``synthetic``: run F's synthetic DCD deformation (None: when F has runs).
+    ``synthetic``: run F's synthetic DCD deformation (None: when F has runs);
+    ``progress`` counts the runs read.
     """
     out.mkdir(parents=True, exist_ok=True)
-    found: Collection = collect(list(roots), exclude=out)
+    found: Collection = collect(list(roots), exclude=out, progress=progress)
     valid = [r for r in found.runs if not r.failed and r.time_s.size]
     failed = [r for r in found.runs if r.failed or not r.time_s.size]
     if not valid and not failed:

@@ -29,6 +29,7 @@ from omegaconf import OmegaConf
 from dough_framework.errors import DoughError
 from dough_framework.experiments.conditions import FACTORS, TARGET_INCHES, Condition
 from dough_framework.experiments.sweep_progress import ERROR_FILE, STATUS_FILE, error_summary
+from dough_framework.progress import Progress
 from dough_framework.recording.csv_log import LogError, RunLog, read_log
 from dough_framework.recording.reader import Recording, RecordingWarning, read_recording
 from dough_framework.types import FloatArray
@@ -337,20 +338,24 @@ def _is_run_folder(folder: Path) -> bool:
     return (folder / ".hydra").is_dir() or (folder / "log.csv").is_file()
 
 
-def collect(roots: list[Path], exclude: Path | None = None) -> Collection:
-    """Every run under ``roots`` (run folders, sweeps, folders of CSV logs).
+def collect(
+    roots: list[Path], exclude: Path | None = None, progress: Progress | None = None
+) -> Collection:
+    """Every run under ``roots`` (run folders, sweeps, folders of CSV logs); ``progress``
+    counts the runs read (its total is set once the folders are listed).
 
     Sim runs with the same condition, variant and seed are the same deterministic run
     (B repeats A's runs): only the first is kept, the others are listed as duplicates.
     """
     out = Collection()
     excluded = None if exclude is None else exclude.resolve()
+    found: list[tuple[Path, str | None]] = []  # a run folder (None) or a CSV log's variant
     for root in roots:
         if not root.exists():
             raise ReportError(f"{root}: no such file or folder; give a run, sweep or log folder")
         if root.is_file():
             if root.suffix == ".csv":
-                _add(out, load_csv_log(root, "", out))
+                found.append((root, ""))
             else:
                 out.skip(root, "not a run log (.csv) or run folder")
             continue
@@ -362,7 +367,7 @@ def collect(roots: list[Path], exclude: Path | None = None) -> Collection:
                 continue
             if _is_run_folder(here):
                 dirs[:] = []
-                _add(out, load_run_folder(here, out))
+                found.append((here, None))
                 continue
             variant = "" if here == root else here.relative_to(root).as_posix()
             for name in sorted(files):
@@ -370,9 +375,17 @@ def collect(roots: list[Path], exclude: Path | None = None) -> Collection:
                 if name.startswith(".") or name in _KNOWN_FILES:
                     continue
                 if name.endswith(".csv"):
-                    _add(out, load_csv_log(path, variant, out))
+                    found.append((path, variant))
                 else:
                     out.skip(path, "not a run log (.csv) or run folder")
+    if progress is not None:
+        progress.total = len(found)
+    for path, variant in found:
+        _add(
+            out, load_run_folder(path, out) if variant is None else load_csv_log(path, variant, out)
+        )
+        if progress is not None:
+            progress.update()
     _dedupe(out)
     if not out.runs:
         raise ReportError(

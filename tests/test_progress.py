@@ -1,0 +1,78 @@
+"""The shared progress display: a bar redrawn in place on a terminal, plain lines
+otherwise; count, rate and time left from the steps done so far."""
+
+from __future__ import annotations
+
+import io
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+from dough_framework.progress import Progress, duration, time_left_s
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_plain_lines_count_rate_and_time_left() -> None:
+    out, clock = io.StringIO(), _Clock()
+    with Progress(4, "fit", "evaluations", stream=out, tty=False, clock=clock) as bar:
+        for _ in range(3):
+            clock.now += 10.0
+            bar.update(note="one evaluation")
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 3 and "\r" not in out.getvalue()
+    assert lines[0].startswith("fit: 1/4 evaluations, 10 s/evaluation, 10 s elapsed")
+    # 3 done in 30 s: 10 s each, one left
+    assert lines[2] == (
+        "fit: 3/4 evaluations, 10 s/evaluation, 30 s elapsed, about 10 s left: one evaluation"
+    )
+
+
+def test_terminal_bar_redraws_in_place_and_keeps_notes() -> None:
+    out, clock = io.StringIO(), _Clock()
+    with Progress(2, "tactile", "materials", stream=out, tty=True, clock=clock) as bar:
+        clock.now += 1.0
+        bar.update(note="play_doh: 5 presses")
+        clock.now += 1.0
+        bar.update()
+    text = out.getvalue()
+    draws = re.findall(r"\r\x1b\[K(\[[#-]+\] [^\r\n]*)", text)
+    assert draws[0].startswith("[" + "#" * 10 + "-" * 10 + "] tactile: 1/2 materials")
+    assert draws[-1].startswith("[" + "#" * 20 + "] tactile: 2/2 materials")
+    assert "play_doh: 5 presses\n" in text  # the note stays on its own line
+    assert text.endswith("\n")  # closing ends the bar line
+
+
+def test_unknown_total_and_durations() -> None:
+    out, clock = io.StringIO(), _Clock()
+    bar = Progress(None, "report: reading", "runs", stream=out, tty=False, clock=clock)
+    clock.now += 0.5
+    bar.update()
+    assert (
+        out.getvalue().strip()
+        == "report: reading: 1/? runs, 2 runs/s, 0 s elapsed, time left unknown"
+    )
+    assert time_left_s(0, 10, 5.0) is None and time_left_s(5, 10, 5.0) == 5.0
+    assert [duration(s) for s in (7, 65, 7380)] == ["7 s", "1 min 05 s", "2 h 03 min"]
+
+
+def test_calibrate_help_names_what_it_does_and_the_defaults() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "dough_framework.cli", "calibrate", "-h"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=Path(__file__).resolve().parents[1],
+    )
+    assert proc.returncode == 0, proc.stderr
+    text = " ".join(proc.stdout.split())
+    assert "Nelder-Mead" in text and "progress bar" in text
+    assert "simulations per material (default: 30)" in text
+    assert "(default: None)" not in text
