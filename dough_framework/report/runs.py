@@ -380,10 +380,11 @@ def collect(
                     out.skip(path, "not a run log (.csv) or run folder")
     if progress is not None:
         progress.total = len(found)
-    for path, variant in found:
-        _add(
-            out, load_run_folder(path, out) if variant is None else load_csv_log(path, variant, out)
-        )
+    for path, log_variant in found:
+        if log_variant is None:
+            _add(out, load_run_folder(path, out))
+        else:
+            _add(out, load_csv_log(path, log_variant, out))
         if progress is not None:
             progress.update()
     _dedupe(out)
