@@ -23,7 +23,6 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from dough_framework.context import RunContext  # noqa: E402
 from dough_framework.dcd import dcd  # noqa: E402
 from dough_framework.geometry import circle_polygon, fill_polygon  # noqa: E402
 from dough_framework.plugin_manager import build_plugin_manager  # noqa: E402
@@ -100,7 +99,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=30)
     args = parser.parse_args()
     pm = build_plugin_manager()
-    ctx = RunContext(config={}, seed=0, output_dir=Path("."), plugins=pm)
+    ctx = pm.context({}, 0, Path("."))
     what, obs = observation(np.random.default_rng(0))
     target = Target(name="T4.0", outline=circle_polygon(CENTER, 0.0508, 256), center=CENTER)
     spill = Observation(**{**obs.__dict__, "outline": obs.outline + [0.03, 0.0]})

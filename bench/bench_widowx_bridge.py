@@ -18,7 +18,6 @@ from pathlib import Path
 from dough_framework.servers.widowx_bridge.backend_sim import SimBackend
 from dough_framework.servers.widowx_bridge.server import BridgeServer
 
-from dough_framework.context import RunContext
 from dough_framework.plugin_manager import build_plugin_manager
 from dough_framework.types import RollResult, Stroke
 
@@ -45,7 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     server = BridgeServer(SimBackend(_CountingWorld(), time_scale=0.0), port=0).start()
     pm = build_plugin_manager()
-    ctx = RunContext(config={}, seed=0, output_dir=Path("."), plugins=pm)
+    ctx = pm.context({}, 0, Path("."))
     registry = pm.registry("actuators")
     times: dict[str, list[float]] = {"check-only": [], "executed": []}
     try:
