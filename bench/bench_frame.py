@@ -46,7 +46,11 @@ def main(repeats: int = 3) -> None:
     config = compose_config(["observers=[]"], pm)
     with tempfile.TemporaryDirectory() as tmp:
         result = run_episode(config, Path(tmp), pm)
-        ctx = RunContext(config, 0, Path(tmp), pm)
+        ctx = (  # the context API since issue 14; before it, the plain dataclass
+            pm.context(config, 0, Path(tmp))
+            if hasattr(pm, "context")
+            else RunContext(config, 0, Path(tmp), pm)  # type: ignore[call-arg]
+        )
         rig = pm.registry("rigs").create(config["rig"]["name"], ctx, config["rig"])
         target = result.target
         assert target is not None

@@ -72,7 +72,7 @@ def _needs_plus() -> bool:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--experiments", nargs="+", default=["A", "C", "D", "E"])
+    parser.add_argument("--experiments", nargs="*", default=["A", "C", "D", "E"])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--scaling", default="C", help="experiment for the 1..N scaling ('' none)")
     parser.add_argument("--scaling-workers", nargs="+", type=int, default=[1, 2])
