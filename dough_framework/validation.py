@@ -134,7 +134,8 @@ def _check_value(key: str, value: Any, bounds: Bounds) -> None:
     if isinstance(value, (list, tuple, ListConfig)):
         if bounds.length is not None and len(value) != bounds.length:
             raise ConfigError(
-                f"{key} has {len(value)} values; it needs {bounds.length} (e.g. {key}=[...])"
+                f"{key} has {len(value)} values; it needs {bounds.length} numbers "
+                f"(e.g. {key}=[...])"
             )
         for i, item in enumerate(value):
             _check_value(f"{key}[{i}]", item, bounds)
