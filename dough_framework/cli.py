@@ -23,6 +23,7 @@ COMMANDS: tuple[str, ...] = (
     "plugins",
     "perceive",
     "calibrate",
+    "calibrate_rig",
     "replay",
     "import_original",
     "report",

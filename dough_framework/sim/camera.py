@@ -15,6 +15,7 @@ z forward). The default mount looks straight down from ``mount_height_m`` over
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -29,6 +30,8 @@ from dough_framework.types import CameraIntrinsics, FloatArray, UInt8Array, UInt
 
 F32 = np.float32
 Float32Array = npt.NDArray[np.float32]
+#: Draws into a frame's ideal depth (m) and colour in place; returns the box it touched.
+Overlay = Callable[[Float32Array, UInt8Array], tuple[int, int, int, int] | None]
 
 # Nominal camera-to-base rotation: optical x -> base -y, y -> base -x, z -> base -z.
 _NOMINAL = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -159,10 +162,12 @@ class SimCamera:
         albedo_bgr: tuple[int, int, int],
         printed_outline: FloatArray | None,
         pin: PinPose | None = None,
+        overlay: Overlay | None = None,
     ) -> tuple[UInt8Array, UInt16Array]:
         """One frame: colour (H, W, 3) uint8 BGR and depth (H, W) uint16 millimetres
         (0 = no data) of the dough ``field`` on the sheet with ``printed_outline`` (base
-        xy polygon, N x 2) and, when given, the ``pin``."""
+        xy polygon, N x 2) and, when given, the ``pin`` and what ``overlay`` draws into
+        the ideal depth (m) and colour (it returns the image box it touched)."""
         h = np.asarray(field.h)
         if h.ndim != 2 or not np.all(np.isfinite(h)):
             raise RenderError("the height field must be a finite 2-D array")
@@ -177,6 +182,8 @@ class SimCamera:
             pin_box = self._draw_pin(pin, depth, color)
             if pin_box is not None:
                 boxes.append(pin_box)
+        if overlay is not None and (overlay_box := overlay(depth, color)) is not None:
+            boxes.append(overlay_box)
         if self.params.blur_sigma_px > 0:
             color = self._blurred(color, printed_outline, boxes)
         if self._noise is None:

@@ -11,6 +11,7 @@ stroke is executed: by the planned motion time plus the per-iteration overhead.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,6 +34,7 @@ from dough_framework.sim.camera_params import CameraParams
 from dough_framework.sim.dough import DoughPhysics
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
+from dough_framework.sim.marker import HeldBoard
 from dough_framework.sim.materials import MaterialParams, load_material
 from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring
@@ -124,6 +126,8 @@ class SimWorld:
         self.clock = 0.0
         self.frames = 0
         self.last_force_n: float | None = None
+        self.arm_pose: FloatArray | None = None  # where move_to left the end effector
+        self.held: HeldBoard | None = None  # a calibration board on the pin holder
 
     # ------------------------------------------------------------------ set-up
     def attach_scene(self, scene: SceneParams) -> None:
@@ -177,10 +181,16 @@ class SimWorld:
 
     # ------------------------------------------------------------------ sensor side
     def capture(self) -> Frame:
-        """Render the plate as it is now (the arm parked in its ready pose)."""
+        """Render the plate as it is now (the arm parked in its ready pose, or where
+        :meth:`move_to` left it, with what it holds)."""
         self._build()
+        pin, pose, overlay = self._parked, self.arm_pose, None
+        if pose is not None:
+            pin = pin and pin_pose(pose, pin.radius, pin.length, self.physics.arm.contact_ee_z)
+            if self.held is not None:
+                overlay = functools.partial(self.held.draw, self.camera, pose)
         color, depth = self.camera.render(
-            self.field, self._albedo, self.printed_outline, self._parked
+            self.field, self._albedo, self.printed_outline, pin, overlay
         )
         frame = Frame(
             index=self.frames,
@@ -198,6 +208,14 @@ class SimWorld:
     def now(self) -> float:
         """Seconds on the simulated clock."""
         return self.clock
+
+    def move_to(self, pose: FloatArray, duration_s: float) -> None:
+        """Move the end effector to ``pose`` (4x4, base frame) in ``duration_s`` of the
+        clock; raises :class:`Unreachable` (nothing moves) when the arm cannot."""
+        self._build()
+        self.robot.ik(pose)
+        self.arm_pose = np.array(pose, dtype=np.float64)
+        self.clock += duration_s
 
     def execute(self, stroke: Stroke) -> RollResult:
         """Plan the arm motion, then roll; an unreachable stroke leaves the dough as it

@@ -14,7 +14,7 @@ from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.registry import Params, Register
 from dough_framework.sim.world import ArmParams, SimWorld, arm_from, shared_world
-from dough_framework.types import RollResult, Stroke
+from dough_framework.types import FloatArray, RollResult, Stroke
 
 
 @dataclass
@@ -35,6 +35,10 @@ class SimActuator:
 
     def execute(self, stroke: Stroke) -> RollResult:
         return self.world.execute(stroke)
+
+    def move_to(self, pose: FloatArray, duration_s: float) -> None:
+        """Move the end effector to ``pose`` (4x4); raises Unreachable when it cannot."""
+        self.world.move_to(pose, duration_s)
 
     def close(self) -> None:
         """Nothing to stop: a simulated arm never moves on its own."""

@@ -38,7 +38,7 @@ from dough_framework.robot.arm import (
     plan_stroke,
 )
 from dough_framework.robot.arm import ready_pose as timing_ready_pose
-from dough_framework.types import RollResult, Stroke
+from dough_framework.types import FloatArray, RollResult, Stroke
 from dough_framework.validation import bounded
 
 START_HINT = "start the bridge: cd servers && python3 -m widowx_bridge (docs/HARDWARE.md)"
@@ -339,6 +339,12 @@ class WidowXActuator:
             press_force_n=reply.get("press_force_n"),
             pin_bottom_z=reply.get("pin_bottom_z"),
         )
+
+    def move_to(self, pose: FloatArray, duration_s: float) -> None:
+        """Move the end effector to ``pose`` (4x4) in ``duration_s``: one waypoint,
+        checked against the workspace box here and by the bridge's IK before it moves
+        (``dry_run``: checked only)."""
+        self._send([("move", pose, float(duration_s))], None)
 
     def _send(self, waypoints: list[tuple[str, Any, float]], stroke: Stroke | None) -> Any:
         for label, pose, _ in waypoints:
