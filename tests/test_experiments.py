@@ -26,7 +26,7 @@ from dough_framework.experiments.sweep_progress import sweep_grid_size
 from dough_framework.plugin_manager import build_plugin_manager
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-GRID_SIZES = {"A": 27, "B": 18, "C": 6, "D": 90, "E": 9, "F": 9}
+GRID_SIZES = {"A": 27, "B": 18, "C": 6, "D": 120, "E": 9, "F": 9}
 #: Seeds per condition: the paper's N = 3; D counts only runs where a shrink fired.
 SEEDS = {"D": 30}
 Compose = Callable[[list[str]], DictConfig]
