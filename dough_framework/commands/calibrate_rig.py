@@ -23,7 +23,11 @@ from typing import TYPE_CHECKING, Any
 from dough_framework.errors import ConfigError
 
 if TYPE_CHECKING:
+    from dough_framework.rig_calibration.board import BoardSpec
     from dough_framework.rig_calibration.procedure import RigCalibration, RigCalibrationParams
+
+#: Resolution of the board image ``--write-board`` writes.
+PRINT_DPI = 300
 
 #: What the user does on a real rig before the arm moves.
 MOUNT_PROMPT = (
@@ -76,6 +80,12 @@ def add_parser(sub: Any) -> None:
         default=0.02,
         help="board centre below the end effector (nominal; the solve estimates it)",
     )
+    board.add_argument(
+        "--write-board",
+        type=Path,
+        metavar="PNG",
+        help="only write the board to print (300 dpi, print at 100 %%) and exit",
+    )
     parser.add_argument("--yes", action="store_true", help="real rig: do not ask before moving")
     parser.set_defaults(func=run)
 
@@ -99,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
             args.squares[0], args.squares[1], args.square_m, args.marker_m, args.dictionary
         ),
     )
+    if args.write_board:
+        return _write_board(params.board, args.write_board)
     result = calibrate_with_plugins(args.overrides, params, args.seed, args.config_dir, args.yes)
     paths = write_outputs(result, args.config_dir / "rig", args.name)
     print(summary(result))
@@ -167,6 +179,20 @@ def _ask_to_mount(params: RigCalibrationParams) -> None:
         raise ConfigError(
             "calibrate-rig: no terminal to confirm the mounted board: pass --yes"
         ) from None
+
+
+def _write_board(board: BoardSpec, path: Path) -> int:
+    from PIL import Image  # matplotlib's; it keeps the resolution for the printer
+
+    try:
+        Image.fromarray(board.texture(PRINT_DPI / 0.0254)[0]).save(path, dpi=(PRINT_DPI,) * 2)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot write the board to {path}: {exc}") from None
+    print(
+        f"written: {path} ({board.squares_x} x {board.squares_y} squares of "
+        f"{board.square_m * 1000:g} mm at {PRINT_DPI} dpi: print at 100 %, measure a square)"
+    )
+    return 0
 
 
 def write_outputs(result: RigCalibration, folder: Path, name: str) -> list[Path]:
