@@ -153,7 +153,7 @@ def _check(result: RigCalibration, params: RigCalibrationParams) -> tuple[float,
 @pytest.mark.parametrize(("seed", "camera"), [(0, CAMERA), (1, [])])
 def test_recovers_the_simulated_cameras_mount(tmp_path: Path, seed: int, camera: list[str]) -> None:
     params = RigCalibrationParams()
-    result = calibrate_with_plugins([f"seed={seed}", *camera], params, seed, tmp_path, True)
+    result = calibrate_with_plugins([f"seed={seed}", *camera], params, tmp_path, True)
     _check(result, params)
     # the arm's own pose estimate of the board agrees with the camera's
     assert result.solve.translation_mm.max() < 2.0

@@ -10,7 +10,8 @@ rig=<name>``), ``<name>_check.png`` (detected and predicted corners of the pose
 with the largest residual) and ``<name>_calibration.json`` (every number).
 
 Hydra overrides choose the rig as for ``dough run`` (default: the simulated one, on
-which the command mounts the board itself), e.g. ``sensor=realsense actuator=widowx``.
+which the command mounts the board itself), e.g. ``sensor=realsense actuator=widowx``;
+the run's ``seed`` draws the poses.
 """
 
 from __future__ import annotations
@@ -42,51 +43,57 @@ def add_parser(sub: Any) -> None:
         "calibrate-rig",
         help="hand-eye calibrate the camera with a ChArUco board; write the rig config",
         description=__doc__,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument(
-        "overrides", nargs="*", metavar="OVERRIDE", help="Hydra overrides, e.g. actuator=widowx"
-    )
-    parser.add_argument("--config-dir", type=Path, default=Path("lab_conf"), help="config folder")
-    parser.add_argument("--name", default="lab", help="the rig preset written (rig/NAME.yaml)")
-    parser.add_argument("--poses", type=int, default=12, help="poses to visit")
-    parser.add_argument("--min-poses", type=int, default=6, help="detections needed")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the pose draw")
-    parser.add_argument(
+    arg = parser.add_argument
+    arg("overrides", nargs="*", metavar="OVERRIDE", help="Hydra overrides, e.g. actuator=widowx")
+    arg("--config-dir", type=Path, default=Path("lab_conf"), help="config folder (%(default)s)")
+    arg("--name", default="lab", help="the preset written: rig/NAME.yaml (%(default)s)")
+    arg("--poses", type=int, default=12, help="poses to visit (%(default)s)")
+    arg("--min-poses", type=int, default=6, help="poses that must show the board (%(default)s)")
+    arg(
         "--centre",
         type=float,
         nargs=2,
-        default=None,
         metavar=("X", "Y"),
-        help="centre of the poses (default: the target centre)",
+        help="centre of the board positions, base frame (default: the target centre)",
     )
-    parser.add_argument("--radius-m", type=float, default=0.07, help="board centres' disc")
-    parser.add_argument(
-        "--height-m", type=float, nargs=2, default=[0.10, 0.16], metavar=("MIN", "MAX")
+    arg("--radius-m", type=float, default=0.07, help="radius of the disc (%(default)s m)")
+    arg(
+        "--height-m",
+        type=float,
+        nargs=2,
+        default=[0.10, 0.16],
+        metavar=("MIN", "MAX"),
+        help="board centre above the plate (%(default)s m)",
     )
-    parser.add_argument("--max-tilt-deg", type=float, default=25.0)
-    parser.add_argument("--max-yaw-deg", type=float, default=45.0)
-    parser.add_argument("--move-s", type=float, default=3.0, help="time of each move")
-    board = parser.add_argument_group("the board (ChArUco)")
-    board.add_argument(
-        "--squares", type=int, nargs=2, default=[5, 4], metavar=("X", "Y"), help="squares"
+    arg("--max-tilt-deg", type=float, default=25.0, help="board tilt (%(default)s deg)")
+    arg("--max-yaw-deg", type=float, default=45.0, help="heading (%(default)s deg)")
+    arg("--move-s", type=float, default=3.0, help="time of each move (%(default)s s)")
+    board = parser.add_argument_group("the board (ChArUco)").add_argument
+    board(
+        "--squares",
+        type=int,
+        nargs=2,
+        default=[5, 4],
+        metavar=("X", "Y"),
+        help="squares along x and y (5 4)",
     )
-    board.add_argument("--square-m", type=float, default=0.025)
-    board.add_argument("--marker-m", type=float, default=0.018)
-    board.add_argument("--dictionary", default="DICT_4X4_50", help="OpenCV ArUco dictionary")
-    board.add_argument(
+    board("--square-m", type=float, default=0.025, help="square side (%(default)s m)")
+    board("--marker-m", type=float, default=0.018, help="marker side (%(default)s m)")
+    board("--dictionary", default="DICT_4X4_50", help="OpenCV ArUco dictionary (%(default)s)")
+    board(
         "--mount-offset-m",
         type=float,
         default=0.02,
-        help="board centre below the end effector (nominal; the solve estimates it)",
+        help="board centre below the end effector, nominal: the solve estimates it (%(default)s m)",
     )
-    board.add_argument(
+    board(
         "--write-board",
         type=Path,
         metavar="PNG",
         help="only write the board to print (300 dpi, print at 100 %%) and exit",
     )
-    parser.add_argument("--yes", action="store_true", help="real rig: do not ask before moving")
+    arg("--yes", action="store_true", help="real rig: do not ask before the arm moves")
     parser.set_defaults(func=run)
 
 
@@ -111,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.write_board:
         return _write_board(params.board, args.write_board)
-    result = calibrate_with_plugins(args.overrides, params, args.seed, args.config_dir, args.yes)
+    result = calibrate_with_plugins(args.overrides, params, args.config_dir, args.yes)
     paths = write_outputs(result, args.config_dir / "rig", args.name)
     print(summary(result))
     print("written: " + ", ".join(str(p) for p in paths))
@@ -120,9 +127,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def calibrate_with_plugins(
-    overrides: list[str], params: RigCalibrationParams, seed: int, output_dir: Path, yes: bool
+    overrides: list[str], params: RigCalibrationParams, output_dir: Path, yes: bool
 ) -> RigCalibration:
-    """Build the run's sensor and actuator from ``overrides`` and calibrate with them."""
+    """Build the run's sensor and actuator from ``overrides`` and calibrate with them
+    (the run's ``seed`` draws the poses and, on the simulated rig, the scene)."""
     from dough_framework.app import compose_config
     from dough_framework.plugin_manager import build_plugin_manager
     from dough_framework.rig_calibration.hand_eye import board_mount
@@ -139,7 +147,7 @@ def calibrate_with_plugins(
             "calibrate-rig needs the arm to move: drop actuator.dry_run (the bridge still "
             "checks every pose before it moves)"
         )
-    ctx = pm.context(config, seed, output_dir)
+    ctx = pm.context(config, int(config["seed"]), output_dir)
     sensor = ctx.create("sensors", config["sensor"])
     try:
         actuator = ctx.create("actuators", config["actuator"])

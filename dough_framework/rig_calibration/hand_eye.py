@@ -47,12 +47,12 @@ def board_mount(spec: BoardSpec, offset_m: float) -> FloatArray:
     return mount
 
 
-def _tilted(x: float, y: float, z: float, yaw: float, tilt: float, azimuth: float) -> FloatArray:
-    """A down-pointing pose (heading ``yaw``) tilted by ``tilt`` toward ``azimuth``."""
-    pose = pose_for(x, y, z, yaw)
+def _tilted(yaw: float, tilt: float, azimuth: float) -> FloatArray:
+    """The rotation of a down-pointing end effector (heading ``yaw``) tilted by
+    ``tilt`` (rad) toward the base-frame direction ``azimuth``."""
     axis = np.array([-math.sin(azimuth), math.cos(azimuth), 0.0])
-    pose[:3, :3] = cv2.Rodrigues(axis * tilt)[0] @ pose[:3, :3]
-    return pose
+    out: FloatArray = cv2.Rodrigues(axis * tilt)[0] @ pose_for(0.0, 0.0, 0.0, yaw)[:3, :3]
+    return out
 
 
 def calibration_poses(
@@ -92,8 +92,8 @@ def calibration_poses(
             )
             tilt = math.radians(max_tilt_deg) * (1.0 if i % 2 else 0.6) * rng.uniform(0.8, 1.0)
             yaw = math.radians(max_yaw_deg) * rng.uniform(-1.0, 1.0)
-            pose = _tilted(0.0, 0.0, 0.0, yaw, tilt, 2.0 * i * _GOLDEN)
-            pose[:3, 3] = board - pose[:3, :3] @ board_centre_ee
+            rotation = _tilted(yaw, tilt, 2.0 * i * _GOLDEN)
+            pose = _rigid(rotation, board - rotation @ board_centre_ee)
             x, y, z = (float(v) for v in pose[:3, 3])
             why = violation(x, y, z) or ""
             if not why:
