@@ -19,13 +19,6 @@ from dataclasses import dataclass
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
-from dough_framework.lookahead.estimate import (
-    EstimateParams,
-    GridSpec,
-    estimate_field,
-    outline_mask,
-)
-from dough_framework.lookahead.model import model_for_run
 from dough_framework.perception import metrics
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import Planner, PressParams
@@ -52,6 +45,15 @@ class GatedShrinkParams(Params):
 
 def make_gated(params: GatedShrinkParams, ctx: RunContext) -> ShrinkPolicy:
     """The gate around the ``push`` policy (see the module docstring)."""
+    # the model runs the sim's physics (numba, scipy): imported when a gate is made
+    from dough_framework.lookahead.estimate import (
+        EstimateParams,
+        GridSpec,
+        estimate_field,
+        outline_mask,
+    )
+    from dough_framework.lookahead.model import model_for_run
+
     if params.push == "gated":
         raise ConfigError("shrink gated: push must name another shrink policy, e.g. side")
     if not 0.0 <= params.after_iou <= 1.0:
