@@ -5,7 +5,8 @@ Run: ``.venv/bin/python bench/bench_lookahead.py [--material play_doh] [--target
 rig with experiment H's honest setting (30 % material spread, the arm's positioning
 errors); the planning time of an iteration is the process CPU time between its
 evaluation and its plan (BLAS and OpenMP held to one thread). Prints the median and
-the 90th percentile, and how many candidates were rolled per iteration.
+the 90th percentile, how many candidates were rolled per iteration and the episode's
+CPU time.
 """
 
 from __future__ import annotations
@@ -79,9 +80,9 @@ def main() -> None:
         *args.set,
     ]
     with tempfile.TemporaryDirectory() as tmp:
-        wall = time.perf_counter()
+        wall, cpu = time.perf_counter(), time.process_time()
         result = run_episode(compose_config(overrides, pm), Path(tmp), pm)
-        wall = time.perf_counter() - wall
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     planned = clock.seconds[:-1] or clock.seconds  # the last iteration only stops
     final = result.records[-1].metrics
     print(f"lookahead, {args.material} {args.target} seed {args.seed}: {len(planned)} plans")
@@ -91,7 +92,7 @@ def main() -> None:
     )
     print(f"candidates rolled per iteration: median {statistics.median(clock.evaluated):.0f}")
     print(
-        f"episode: {wall:.1f} s wall, final IoU "
+        f"episode: {cpu:.1f} s CPU ({wall:.1f} s wall), final IoU "
         f"{float('nan') if final is None else final.iou:.3f} ({result.stop_reason})"
     )
 
