@@ -65,7 +65,7 @@ def calibration_poses(
     height_m: tuple[float, float],
     max_tilt_deg: float,
     max_yaw_deg: float,
-    violation: Callable[[float, float, float], str | None] = lambda x, y, z: None,
+    violation: Callable[[float, float, float], str | None] | None = None,
 ) -> list[FloatArray]:
     """``n`` end-effector poses that put the board centre (``board_centre_ee`` in the
     end-effector frame) over a disc of ``radius_m`` around ``centre_xy``, ``height_m``
@@ -95,7 +95,7 @@ def calibration_poses(
             rotation = _tilted(yaw, tilt, 2.0 * i * _GOLDEN)
             pose = _rigid(rotation, board - rotation @ board_centre_ee)
             x, y, z = (float(v) for v in pose[:3, 3])
-            why = violation(x, y, z) or ""
+            why = (violation and violation(x, y, z)) or ""
             if not why:
                 try:
                     seed = arm.ik(pose, seed_joints=seed)

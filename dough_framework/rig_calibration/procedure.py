@@ -7,6 +7,7 @@ procedure with one line saying what to check.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -132,7 +133,7 @@ def calibrate(
         (p.height_m[0], p.height_m[1]),
         p.max_tilt_deg,
         p.max_yaw_deg,
-        *([violation] if violation else []),
+        violation,
     )
     plate_frame = sensor.capture()
     k = _intrinsics(plate_frame)
@@ -153,6 +154,7 @@ def calibrate(
     solve = solve_hand_eye(
         [c.pose for c in used], [c.detection for c in used if c.detection is not None], spec, k
     )
+    # the frame's cloud in the camera frame: a pinhole rig whose extrinsic is the identity
     camera_cloud = PinholeRig(camera_to_base=np.eye(4), override_frame=True).cloud_base
     plate = fit_plate(camera_cloud(plate_frame), int(rng.integers(2**31)), p.plate_threshold_m)
     height, tilt = plate.in_base(solve.camera_to_base, p.centre_xy)
@@ -236,8 +238,7 @@ def report(result: RigCalibration) -> dict[str, Any]:
             "height_mm": result.plate_mm,
             "tilt_deg": result.plate_tilt_deg,
         },
-        "params": {k: v for k, v in vars(result.params).items() if k != "board"}
-        | {"board": vars(result.params.board)},
+        "params": dataclasses.asdict(result.params),
     }
 
 
