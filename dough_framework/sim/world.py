@@ -14,7 +14,6 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -85,19 +84,6 @@ class ArmParams:
 
     def __post_init__(self) -> None:
         check_params(self, "actuator.")
-
-
-def _dataclass_from(kind: type, values: Any, what: str) -> Any:
-    """``values`` as the dataclass ``kind`` (a mapping from a resolved config, or already
-    one)."""
-    if isinstance(values, kind):
-        return values
-    if not isinstance(values, dict):
-        raise ConfigError(f"{what} must be a mapping of {kind.__name__} fields")
-    try:
-        return kind(**values)
-    except TypeError as exc:
-        raise ConfigError(f"{what}: {exc}") from None
 
 
 class SimWorld:
@@ -304,18 +290,3 @@ def shared_world(ctx: RunContext) -> SimWorld:
         )
 
     return ctx.devices.shared("sim_world", SimWorld, make)
-
-
-def scene_from(values: dict[str, Any]) -> SceneParams:
-    """Scene params from resolved config values (nested dicts allowed)."""
-    data = dict(values)
-    data["dough"] = _dataclass_from(InitialShape, data.get("dough", {}), "sensor.dough")
-    data["camera"] = _dataclass_from(CameraParams, data.get("camera", {}), "sensor.camera")
-    return _dataclass_from(SceneParams, data, "sensor")
-
-
-def arm_from(values: dict[str, Any]) -> ArmParams:
-    """Arm params from resolved config values (nested dicts allowed)."""
-    data = dict(values)
-    data["timing"] = _dataclass_from(MotionTiming, data.get("timing", {}), "actuator.timing")
-    return _dataclass_from(ArmParams, data, "actuator")

@@ -8,12 +8,12 @@ force-limited, see :mod:`dough_framework.sim.press`), the pin and the motion tim
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.registry import Params, Register
-from dough_framework.sim.world import ArmParams, SimWorld, arm_from, shared_world
+from dough_framework.sim.world import ArmParams, SimWorld, shared_world
 from dough_framework.types import FloatArray, RollResult, Stroke
 
 
@@ -47,7 +47,7 @@ class SimActuator:
 def make_sim_actuator(params: SimActuatorParams, ctx: RunContext) -> SimActuator:
     """The simulated arm on the simulated plate."""
     world = shared_world(ctx)
-    world.attach_arm(arm_from({f.name: getattr(params, f.name) for f in fields(ArmParams)}))
+    world.attach_arm(params)  # hydrated by the registry: nested params are dataclasses
     return SimActuator(world)
 
 

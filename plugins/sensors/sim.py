@@ -7,12 +7,12 @@ its seeded variations (``sensor.dough.*``), the camera (``sensor.camera.*``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
 from dough_framework.registry import Params, Register
-from dough_framework.sim.world import SceneParams, SimWorld, scene_from, shared_world
+from dough_framework.sim.world import SceneParams, SimWorld, shared_world
 from dough_framework.types import Frame
 
 
@@ -39,7 +39,7 @@ class SimSensor:
 def make_sim_sensor(params: SimSensorParams, ctx: RunContext) -> SimSensor:
     """The simulated D435i over the simulated plate."""
     world = shared_world(ctx)
-    world.attach_scene(scene_from({f.name: getattr(params, f.name) for f in fields(SceneParams)}))
+    world.attach_scene(params)  # hydrated by the registry: nested params are dataclasses
     return SimSensor(world)
 
 
