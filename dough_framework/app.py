@@ -8,6 +8,9 @@ options", and ``start_point.k=abc`` is refused with the key named.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -24,8 +27,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
-from dough_framework.experiments import sweep_check
+from dough_framework.experiments import ray_launcher, sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
+from dough_framework.hydra_front import completion_line, help_node, hidden_removed, hydra_argv
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.registry import KINDS
@@ -46,6 +50,9 @@ EXIT_CODES: dict[str, int] = {
 }
 #: Exit code of a sweep (``-m``) in which a run failed (raised, or ended on a failure).
 SWEEP_FAILED = 8
+#: In a sweep, each job's console lines (the progress observer's) go to this file in
+#: its folder; the console shows the sweep's progress.
+CONSOLE_FILE = "console.log"
 _FAILED_JOBS: list[str] = []
 
 
@@ -109,6 +116,15 @@ def hydra_run(cfg: DictConfig) -> float | None:
     output_dir = Path(HydraConfig.get().runtime.output_dir)
     multirun = HydraConfig.get().mode == RunMode.MULTIRUN
     pm = _MAIN_PM.pop() if _MAIN_PM else build_plugin_manager()
+    with contextlib.ExitStack() as stack:
+        if multirun:
+            output_dir.mkdir(parents=True, exist_ok=True)
+            console = stack.enter_context((output_dir / CONSOLE_FILE).open("w"))
+            stack.enter_context(contextlib.redirect_stdout(console))
+        return _run(cfg, output_dir, multirun, pm)
+
+
+def _run(cfg: DictConfig, output_dir: Path, multirun: bool, pm: DoughPluginManager) -> float | None:
     try:
         check_params(cfg)  # every number finite and in its declared range, key named
         result = run_episode(resolved(cfg), output_dir, pm)
@@ -139,14 +155,29 @@ def main(overrides: list[str]) -> int:
     """``dough run [overrides]``: compose the config and run (or sweep with ``-m``)."""
     pm = build_plugin_manager()
     store_configs(pm)
+    ConfigStore.instance().store(group="hydra/help", name="dough", node=help_node(pm))
     _MAIN_PM[:] = [pm]
     sweep_check.install()  # a sweep checks a covering subset of its jobs up front
     argv = sys.argv
-    exit_status = f"+hydra.callbacks.exit_status._target_={__name__}.SweepExitStatus"
-    sys.argv = ["dough run", *search_path_overrides(pm), *overrides, exit_status]
+    internal = search_path_overrides(pm)
+    if "-sc" in overrides or "--shell-completion" in overrides:
+        line, _ = completion_line(os.environ.get("COMP_LINE", ""), [])
+        if line is not None:  # Hydra completes the words after `dough`
+            os.environ["COMP_LINE"] = line
+        sys.argv = ["dough", *hydra_argv(overrides, internal)]  # scripts for `dough`
+    else:
+        internal += [
+            f"+hydra.callbacks.exit_status._target_={__name__}.SweepExitStatus",
+            "hydra/help=dough",
+            "hydra.job.name=dough",
+        ]
+        sys.argv = ["dough run", *hydra_argv(overrides, internal)]
     _FAILED_JOBS.clear()
     try:
-        hydra_run()
+        if any(a.startswith("query=") for a in overrides):
+            print(hidden_removed(_captured(hydra_run)))
+        else:
+            hydra_run()
     finally:
         sys.argv = argv
     if not _FAILED_JOBS:
@@ -158,9 +189,30 @@ def main(overrides: list[str]) -> int:
     return SWEEP_FAILED
 
 
+def _captured(func: Any) -> str:
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        func()
+    return out.getvalue()
+
+
+def shell_completion(args: list[str], commands: list[str]) -> int:
+    """``dough -sc ...`` (what the installed completion calls): Hydra's completion for
+    ``dough run ...``, the subcommand names for the word after ``dough``."""
+    line, offered = completion_line(os.environ.get("COMP_LINE", ""), commands)
+    query = next((a.removeprefix("query=") for a in args if a.startswith("query=")), None)
+    if query is not None and line is None:
+        print(("\n" if query == "fish" else " ").join(offered))
+        return 0
+    return main(args)
+
+
 class SweepExitStatus(Callback):
-    """Hydra callback (:func:`main` adds it): collects the failed jobs of a sweep (a run
-    that raised, ``error.txt``, or ended on a failure, ``failed.txt``)."""
+    """Hydra callback (:func:`main` adds it): launches Ray sweeps through
+    :mod:`~dough_framework.experiments.ray_launcher`; collects the failed jobs of a sweep
+    (a run that raised, ``error.txt``, or ended on a failure, ``failed.txt``)."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        ray_launcher.install(config)  # Ray: the cluster checked first, job folders back
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         state = read_sweep(Path(str(config.hydra.sweep.dir)))

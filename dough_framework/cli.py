@@ -78,6 +78,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             from dough_framework.app import main as run_main
 
             return run_main(args_list[1:])
+        if args_list[:1] in (["-sc"], ["--shell-completion"]):  # the installed completion
+            from dough_framework.app import shell_completion
+
+            names = ["run", *(c.replace("_", "-") for c in COMMANDS)]
+            return shell_completion(args_list, names)
         parser = build_parser(_commands_for(args_list))
         args = parser.parse_args(args_list)
         if not getattr(args, "func", None):

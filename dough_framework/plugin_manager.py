@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import pluggy
 
-from dough_framework import hookspecs
+from dough_framework import hookspecs, local_plugins
 from dough_framework.errors import ConfigError, PluginError
 from dough_framework.registry import KINDS, Entry, Params, Registry
 
@@ -245,7 +245,7 @@ def _same(plugin: object) -> object:
 
 
 def _import_file(path: Path) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(f"dough_local_plugin_{path.stem}", path)
+    spec = importlib.util.spec_from_file_location(local_plugins.module_name(path), path)
     if spec is None or spec.loader is None:
         raise PluginError(f"cannot import {path}")
     module = importlib.util.module_from_spec(spec)

@@ -223,8 +223,8 @@ class SweepProgress(Callback):
             status["return_value"] = value if isinstance(value, int | float | str) else None
         (out / STATUS_FILE).write_text(json.dumps(status, indent=1) + "\n")
         state = read_sweep(Path(str(config.hydra.sweep.dir)))
-        if state.over():  # the sweep's end prints the final line
-            return
+        if state.over() or state.started is None:  # the end prints the final line; a
+            return  # worker that cannot see the sweep folder (a Ray node) has no line
         if is_terminal(self._out):
             draw(self._out, state.line(), state.finished / state.total if state.total else None)
         else:

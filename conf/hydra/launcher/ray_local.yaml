@@ -1,5 +1,7 @@
 # A Ray instance started on this machine, bound to the loopback interface
-# (pip install 'dough-framework[ray]'). For an existing cluster use ray_cluster.
+# (pip install 'dough-framework[ray]'); its size: +hydra.launcher.ray.init.num_cpus=N.
+# For an existing cluster use ray_cluster. `dough run` makes hydra-ray-launcher run
+# the jobs through dough_framework.experiments.ray_launcher (job folders come back).
 defaults:
   - ray
 
