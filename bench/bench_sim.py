@@ -71,7 +71,8 @@ def _p90(values: list[float]) -> float:
     return sorted(values)[int(0.9 * (len(values) - 1))]
 
 
-def episode(profile: bool) -> tuple[float, int, pstats.Stats | None]:
+def episode(profile: bool) -> tuple[float, float, int, pstats.Stats | None]:
+    """Wall and CPU seconds and rolls of the default episode (and its profile)."""
     from dough_framework.app import compose_config
     from dough_framework.kernel import run_episode
     from dough_framework.plugin_manager import build_plugin_manager
@@ -80,15 +81,15 @@ def episode(profile: bool) -> tuple[float, int, pstats.Stats | None]:
     config = compose_config(["observers=[]"], pm)
     with tempfile.TemporaryDirectory() as out:
         profiler = cProfile.Profile() if profile else None
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         if profiler:
             profiler.enable()
         result = run_episode(config, Path(out), pm)
         if profiler:
             profiler.disable()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     rolls = sum(1 for r in result.records if r.roll is not None)
-    return wall, rolls, pstats.Stats(profiler) if profiler else None
+    return wall, cpu, rolls, pstats.Stats(profiler) if profiler else None
 
 
 def breakdown(stats: pstats.Stats) -> list[tuple[str, float]]:
@@ -127,9 +128,12 @@ def main() -> None:
     if args.no_episode:
         return
     episode(profile=False)  # warm-up: imports, plugin manager, caches
-    seconds, rolls, _ = episode(profile=False)
-    print(f"episode (Play-Doh, Highest-Point, T4.0, 300 s): {seconds:.2f} s wall, {rolls} rolls")
-    _, _, stats = episode(profile=True)
+    seconds, cpu, rolls, _ = episode(profile=False)
+    print(
+        f"episode (Play-Doh, Highest-Point, T4.0, 300 s): {seconds:.2f} s wall, "
+        f"{cpu:.2f} s CPU, {rolls} rolls"
+    )
+    _, _, _, stats = episode(profile=True)
     assert stats is not None
     print("where the time goes (profiled episode, cumulative seconds):")
     for label, part in breakdown(stats):
