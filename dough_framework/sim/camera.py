@@ -41,6 +41,10 @@ _NOMINAL = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 _SHADOW_STEP_M = 0.001
 
 
+#: The pin drawn alone: image box, pixels on it, their z-depth (m) and shaded colour.
+_PinImage = tuple[tuple[int, int, int, int], npt.NDArray[np.bool_], FloatArray, UInt8Array]
+
+
 class RenderError(DoughError):
     """The simulated camera was given something it cannot draw."""
 
@@ -130,6 +134,7 @@ class SimCamera:
         self._noise = SensorNoise(p, rng) if p.enable_noise else None
         self._background: tuple[bytes, UInt8Array] | None = None
         self._blurred_sheet: tuple[tuple[bytes, float], UInt8Array] | None = None
+        self._pin: tuple[PinPose, _PinImage | None] | None = None
 
     # ------------------------------------------------------------------ geometry
     def project(self, points: FloatArray) -> FloatArray:
@@ -342,6 +347,24 @@ class SimCamera:
         self, pin: PinPose, depth: Float32Array, color: UInt8Array
     ) -> tuple[int, int, int, int] | None:
         """Ray-cast the pin (a finite cylinder) over what is already drawn."""
+        if self._pin is None or self._pin[0] != pin:  # the pin parks in one pose
+            self._pin = (pin, self._pin_image(pin))
+        image = self._pin[1]
+        if image is None:
+            return None
+        box, on_pin, t, steel = image
+        v0, v1, u0, u1 = box
+        win = np.s_[v0:v1, u0:u1]
+        hit = on_pin & (t < depth[win])
+        if not hit.any():
+            return box
+        depth[win] = np.where(hit, t, depth[win]).astype(F32)
+        color[win] = np.where(hit[..., None], steel, color[win])
+        return box
+
+    def _pin_image(self, pin: PinPose) -> _PinImage | None:
+        """The pin alone: its image box, the pixels whose ray meets it, the ray
+        parameter (z-depth) there and its shaded colour."""
         centre = np.asarray(pin.centre, dtype=np.float64)
         axis = np.asarray(pin.axis, dtype=np.float64)
         if centre.shape != (3,) or axis.shape != (3,) or np.linalg.norm(axis) == 0:
@@ -356,7 +379,6 @@ class SimCamera:
         if box is None:
             return None
         v0, v1, u0, u1 = box
-        win = np.s_[v0:v1, u0:u1]
         d = self._rays[:, v0:v1, u0:u1].astype(np.float64)
         w = self._centre - centre
         d_axis = np.tensordot(axis, d, 1)
@@ -368,18 +390,14 @@ class SimCamera:
         disc = b * b - 4.0 * a * c
         t = (-b - np.sqrt(np.maximum(disc, 0.0))) / (2.0 * a)
         along = float(w @ axis) + t * d_axis
-        hit = (disc >= 0) & (t > 0) & (np.abs(along) <= half) & (t < depth[win])
-        if not hit.any():
-            return box
+        on_pin = (disc >= 0) & (t > 0) & (np.abs(along) <= half)
         normal = (w[:, None, None] + t * d - axis[:, None, None] * along) / radius
         a_ = self.params.ambient
         lit = (a_ + (1.0 - a_) * np.maximum(np.tensordot(self._light, normal, 1), 0.0)) / (
             self._flat_shade
         )
         steel = np.clip(np.rint(self._steel * lit[..., None]), 0, 255).astype(np.uint8)
-        depth[win] = np.where(hit, t, depth[win]).astype(F32)
-        color[win] = np.where(hit[..., None], steel, color[win])
-        return box
+        return box, on_pin, t, steel
 
 
 def _first_hit(
