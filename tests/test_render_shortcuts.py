@@ -5,10 +5,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from scipy.special import ndtri
 
 from dough_framework.sim.camera import CameraParams, SimCamera
 from dough_framework.sim.heightfield import HeightField
-from dough_framework.sim.sensor_noise import uniform_integers
+from dough_framework.sim.sensor_noise import SensorNoise, uniform_integers
 
 
 @pytest.mark.parametrize("dtype", [np.uint8, np.uint16])
@@ -56,3 +57,16 @@ def test_rendered_frame_blur_matches_a_whole_frame_blur() -> None:
     unblurred, _ = sharp.render(field, (48, 76, 13), None)
     color, _ = blurred.render(field, (48, 76, 13), None)
     np.testing.assert_array_equal(color, cv2.GaussianBlur(unblurred, (0, 0), params.blur_sigma_px))
+
+
+@pytest.mark.parametrize("sigma", [0.5, 2.0, 90.0])
+def test_colour_noise_is_the_saturating_add_then_subtract(sigma: float) -> None:
+    """Every grey level under every draw: one saturating add of the signed level equals
+    adding its positive part and then subtracting its negative part, each saturating."""
+    noise = SensorNoise(CameraParams(color_sigma=sigma), np.random.default_rng(0))
+    grey, draw = np.meshgrid(np.arange(256, dtype=np.uint8), np.arange(256, dtype=np.uint8))
+    levels = np.rint(sigma * ndtri((np.arange(256) + 0.5) / 256.0))
+    up = np.clip(levels, 0, 255).astype(np.uint8)[draw]
+    down = np.clip(-levels, 0, 255).astype(np.uint8)[draw]
+    expected = cv2.subtract(cv2.add(grey, up), down)
+    np.testing.assert_array_equal(noise.add_color_noise(grey, draw), expected)

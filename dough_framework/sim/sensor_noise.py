@@ -50,8 +50,7 @@ class SensorNoise:
         mm = np.minimum(np.rint(1000.0 * self.fb / (q * self.step)), 65535)
         self._mm_of_q = np.concatenate([[0], mm]).astype(np.uint16)
         levels = np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0))
-        self._color_up = np.clip(levels, 0, 255).astype(np.uint8)
-        self._color_down = np.clip(-levels, 0, 255).astype(np.uint8)
+        self._color_level = np.clip(levels, -255, 255).astype(np.int16)
 
     def _corr_std(self) -> float:
         """Std of unit white noise after the correlation blur (1 without one)."""
@@ -141,10 +140,13 @@ class SensorNoise:
         """Colour with Gaussian sensor noise of ``color_sigma`` grey levels."""
         if self.params.color_sigma <= 0:
             return color
-        draw = uniform_integers(self.rng, color.shape, np.uint8)
-        up = cv2.LUT(draw, self._color_up)
-        down = cv2.LUT(draw, self._color_down)
-        return np.asarray(cv2.subtract(cv2.add(color, up), down), np.uint8)
+        return self.add_color_noise(color, uniform_integers(self.rng, color.shape, np.uint8))
+
+    def add_color_noise(self, color: UInt8Array, draw: UInt8Array) -> UInt8Array:
+        """``color`` plus the grey levels of the uniform ``draw`` (0..255 each, through
+        the normal quantile table), saturating at 0 and 255."""
+        level = cv2.LUT(draw, self._color_level)
+        return np.asarray(cv2.add(color, level, dtype=cv2.CV_8U), np.uint8)
 
 
 def uniform_integers(
