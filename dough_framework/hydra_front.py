@@ -18,7 +18,7 @@ the ``dough`` command, and a command line Hydra can parse.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from hydra._internal.utils import get_args_parser
 from omegaconf import OmegaConf
@@ -120,13 +120,19 @@ def help_node(pm: Any) -> dict[str, str]:
     return {"app_name": "dough run", "header": "", "footer": "", "template": help_text(pm)}
 
 
+def _refuse(message: str) -> NoReturn:
+    raise ValueError(message)
+
+
 def hydra_argv(args: list[str], internal: list[str]) -> list[str]:
     """``args`` (``dough run``'s own) with ``internal`` overrides added, flags first and
     the overrides in one run, as Hydra's parser needs them; unparsable ``args`` stay as
     they are (Hydra reports them)."""
+    parser = get_args_parser()
+    parser.error = _refuse  # type: ignore[method-assign]  # Hydra reports it, once
     try:
-        parsed = get_args_parser().parse_intermixed_args(args)
-    except SystemExit:
+        parsed = parser.parse_intermixed_args(args)
+    except (ValueError, TypeError):
         return [*internal, *args]
     overrides = list(parsed.overrides)
     flags, pending = [], list(overrides)
