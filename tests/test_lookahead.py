@@ -228,3 +228,54 @@ def test_gated_pushes_a_spill_back_when_the_push_gains_more(gated: Any) -> None:
     spill = _disc(np.asarray(T40.center_m) + [0.008, 0.0], 0.049, 0.004)
     plan = gated(spill, target, PRESS.z_for)
     assert plan is not None and plan.stroke.kind == "shrink_side"
+
+
+def _h_run(tmp: Path, policy: str, shrink: str, seed: int, iou: list[float]) -> Any:
+    from dough_framework.experiments.conditions import Condition
+    from dough_framework.report.runs import RunData
+
+    folder = tmp / f"{policy}_{shrink}_{seed}"
+    (folder / ".hydra").mkdir(parents=True)
+    (folder / ".hydra" / "hydra.yaml").write_text(
+        f"hydra:\n  runtime:\n    choices:\n      policy: {policy}\n      shrink: {shrink}\n"
+    )
+    n = len(iou)
+    if policy == "lookahead":  # predictions 0.01 above the next frame's IoU
+        rows = [f"{k},{iou[k]},{iou[k + 1] + 0.01 if k + 1 < n else ''},1,1,1" for k in range(n)]
+        (folder / "lookahead.csv").write_text(
+            "frame,iou,predicted_iou,flow_stress_pa,candidates,evaluated\n" + "\n".join(rows)
+        )
+    return RunData(
+        path=folder,
+        source="sim",
+        condition=Condition("play_doh", "highest_point", "target", shrink, "t4_0"),
+        seed=seed,
+        sweep="H",
+        t_max=300.0,
+        time_s=np.linspace(0.0, 300.0, n),
+        iou=np.asarray(iou),
+        max_height_m=np.full(n, 0.01),
+        iteration=np.arange(n),
+    )
+
+
+def test_the_report_compares_policies(tmp_path: Path) -> None:
+    from dough_framework.report.policies import policy_section
+
+    slow = [0.3, 0.4, 0.5, 0.6]
+    fast = [0.3, 0.55, 0.7, 0.8]
+    runs = [
+        _h_run(tmp_path, "heuristic", "disabled", 0, slow),
+        _h_run(tmp_path, "heuristic", "gated", 0, slow),
+        _h_run(tmp_path, "lookahead", "disabled", 0, fast),
+    ]
+    figures: list[Path] = []
+    md, data = policy_section(runs, tmp_path, figures)
+    by = {row["policy"]: row for row in data}
+    assert set(by) == {"heuristic", "heuristic + gated", "lookahead"}
+    assert by["lookahead"]["reach_rolls"] == 2.0  # 0.7 >= the heuristic's 0.6 at roll 2
+    assert by["lookahead"]["reach_share"] == pytest.approx(2.0 / 3.0)
+    assert by["lookahead"]["prediction_mae"] == pytest.approx(0.01)
+    assert by["lookahead"]["final"][0] == pytest.approx(0.8)
+    assert figures and figures[0].is_file()
+    assert any("| lookahead |" in line for line in md)
