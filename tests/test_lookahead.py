@@ -73,8 +73,8 @@ def _errors(obs: Observation, world: SimWorld, cell: float, volume: float | None
 def test_the_estimate_is_close_to_the_true_field(cell: float, rms_bound_mm: float) -> None:
     """On the sim rig, before and after six rolls (the parked pin in view, the later
     estimate filling to the first's volume), against the true field averaged onto the
-    estimate's grid. Measured (seed 3): 1 mm grid 1.28 / 0.94 mm RMS, volume -3.2 /
-    +3.3 %; 2 mm grid (the planner's) 2.57 / 1.42 mm, -2.7 / +3.3 % (the moulded
+    estimate's grid. Measured (seed 3): 1 mm grid 1.20 / 0.82 mm RMS, volume -3.5 /
+    +1.0 %; 2 mm grid (the planner's) 2.45 / 1.26 mm, -2.9 / +1.1 % (the moulded
     18 mm walls straddle 2 mm cells)."""
     world = _world()
     perception = Perception(PinholeRig(), PerceptionParams())
