@@ -23,7 +23,7 @@ from dough_framework.lookahead.estimate import (
     outline_mask,
 )
 from dough_framework.lookahead.model import DoughModel, grid_iou
-from dough_framework.lookahead.search import Choice, SearchParams, search
+from dough_framework.lookahead.search import SearchParams, search
 from dough_framework.perception import metrics
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
@@ -70,7 +70,6 @@ class LookaheadPolicy:
         self.adapt, self.tactile = adapt, tactile
         self.volume_m3: float | None = None
         self._last: _Last | None = None
-        self.last_choice: Choice | None = None
 
     def observe_iou(self, obs: Observation, target: Target) -> float:
         """The frame's metric IoU, as perception evaluates it."""
@@ -111,7 +110,6 @@ class LookaheadPolicy:
         choice = search(
             est.field, cands, self.model, target_mask, target.outline, self.press, self.params
         )
-        self.last_choice = choice
         if choice is None:
             return None
         self._last = _Last(est, choice.plan)
