@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from dough_framework.experiments.sweep_progress import JobState, SweepState
 from dough_framework.progress import Progress, duration, time_left_s
 
 
@@ -76,3 +77,25 @@ def test_calibrate_help_names_what_it_does_and_the_defaults() -> None:
     assert "Nelder-Mead" in text and "progress bar" in text
     assert "simulations per material (default: 30)" in text
     assert "(default: None)" not in text
+
+
+def test_sweep_line_counts_jobs_and_extrapolates_the_rate() -> None:
+    sweep = Path("outputs/experiments/A/2024-05-14_21-16-43")
+    jobs = [
+        JobState(Path("a"), "done", ended=1010.0),
+        JobState(Path("b"), "failed", error="boom", ended=1020.0),
+        JobState(Path("c"), "running"),
+    ]
+    state = SweepState(sweep, total=27, started=1000.0, jobs=jobs)
+    # 2 finished in 30 s: 15 s a run, 25 runs left
+    assert state.line(now=1030.0) == (
+        "sweep A/2024-05-14_21-16-43: 2/27 finished, 1 failed, 1 running, 24 waiting, "
+        "15 s/run, 30 s elapsed, about 6 min 15 s left"
+    )
+    assert state.line(now=1030.0, compact=True) == (
+        "sweep A/2024-05-14_21-16-43: 2/27, 1 failed, 1 running, 15 s/run, about 6 min 15 s left"
+    )
+    assert not state.over()
+    done = SweepState(sweep, total=2, started=1000.0, jobs=jobs[:2])
+    assert done.over() and "2/2 finished" in done.line(now=5000.0)
+    assert "20 s elapsed, about 0 s left" in done.line(now=5000.0)  # ends at the last job

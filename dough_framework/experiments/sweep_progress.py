@@ -113,26 +113,28 @@ class SweepState:
         """Every job of the grid has finished."""
         return self.total is not None and self.finished >= self.total
 
-    def line(self, now: float | None = None) -> str:
+    def line(self, now: float | None = None, compact: bool = False) -> str:
         """The one-line status: finished / failed / running / waiting, the rate, the
-        elapsed time and the time left."""
+        elapsed time and the time left (``compact``, for a bar: no waiting, no
+        elapsed time)."""
         now = time.time() if now is None else now
         failed, running = self.count("failed"), self.count("running")
         total = "?" if self.total is None else str(self.total)
         name = (
             f"{self.path.parent.name}/{self.path.name}" if self.path.parent.name else self.path.name
         )
-        parts = [f"sweep {name}: {self.finished}/{total} finished"]
+        parts = [f"sweep {name}: {self.finished}/{total}" + ("" if compact else " finished")]
         parts.append(f"{failed} failed")
         parts.append(f"{running} running")
-        if self.total is not None:
+        if self.total is not None and not compact:
             parts.append(f"{max(self.total - self.finished - running, 0)} waiting")
         if self.started is None:
             parts.append("time left unknown")
         else:
             ends = [j.ended for j in self.jobs if j.ended is not None]
             end = max(ends) if self.over() and ends else now
-            parts += timing(self.finished, self.total, end - self.started, "runs")
+            timed = timing(self.finished, self.total, end - self.started, "runs")
+            parts += [p for p in timed if not (compact and p.endswith("elapsed"))]
         return ", ".join(parts)
 
 
@@ -226,7 +228,8 @@ class SweepProgress(Callback):
         if state.over() or state.started is None:  # the end prints the final line; a
             return  # worker that cannot see the sweep folder (a Ray node) has no line
         if is_terminal(self._out):
-            draw(self._out, state.line(), state.finished / state.total if state.total else None)
+            fraction = state.finished / state.total if state.total else None
+            draw(self._out, state.line(compact=True), fraction)
         else:
             self._print(state.line())
 

@@ -1,6 +1,6 @@
-# Progress of a sweep: one status line (runs done, running, failed, time left) each
-# time a job ends, and a job_status.json in each job folder. Any sweep:
-#   dough run -m seed=0,1,2 hydra/callbacks=sweep_progress
-# From another terminal: python -m dough_framework.experiments.sweep_progress <sweep dir>
+# Progress of a sweep (conf/config.yaml enables it for every sweep): as each job ends,
+# a job_status.json in its folder and the sweep's status (runs finished, failed,
+# running, waiting, rate, time left) as a bar on a terminal or a line otherwise; the
+# final status once, at the end. From another terminal: dough sweep-status <sweep dir>
 sweep_progress:
   _target_: dough_framework.experiments.sweep_progress.SweepProgress
