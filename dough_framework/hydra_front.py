@@ -17,6 +17,7 @@ the ``dough`` command, and a command line Hydra can parse.
 
 from __future__ import annotations
 
+from importlib.resources import files
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -25,7 +26,7 @@ from omegaconf import OmegaConf
 
 from dough_framework.registry import KINDS
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+CONF_DIR = Path(str(files("dough_framework.conf")))
 #: Config-group folders that are presets rather than plugins, and how they are used.
 PRESET_GROUPS: dict[str, str] = {
     "material": "",
@@ -90,8 +91,8 @@ def help_text(pm: Any) -> str:
         entries = [(e.name, e.description) for e in pm.registry(kind).entries()]
         groups.append((group, "", entries))
     for group, note in PRESET_GROUPS.items():
-        files = sorted((CONF_DIR / group).glob("*.yaml"))
-        options = [(f.stem, _first_comment(f).removeprefix(f"{f.stem}: ")) for f in files]
+        presets = sorted((CONF_DIR / group).glob("*.yaml"))
+        options = [(f.stem, _first_comment(f).removeprefix(f"{f.stem}: ")) for f in presets]
         groups.append((group, note, options))
     for group, note, options in groups:
         chosen = set(defaults.get(group, "").split(","))
