@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib.util
 import io
+import json
 import os
 import socket
 import subprocess
@@ -193,27 +194,50 @@ def test_address_check_and_job_folder_archives(tmp_path: Path) -> None:
     assert unpack(archive, copy) is False
 
 
-def _complete(line: str, *args: str) -> str:
-    proc = _dough(*args, cwd=ROOT, env={"COMP_LINE": line}, timeout=60)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return proc.stdout
+#: Runs `dough` command lines in one process, each with its COMP_LINE, output captured.
+COMPLETE = """
+import contextlib, io, json, os, sys
+from dough_framework.cli import main
+results = []
+for line, args in json.loads(sys.stdin.read()):
+    os.environ["COMP_LINE"] = line
+    with contextlib.redirect_stdout(io.StringIO()) as out:
+        code = main(args)
+    results.append([code, out.getvalue()])
+print(json.dumps(results))
+"""
 
 
 def test_shell_completion_of_dough_run() -> None:
-    # what the installed helper calls (`dough -sc query=bash`), and the issue's form;
-    # the installed bash function: test_installed_bash_completion_completes
-    assert _complete("dough run start_p", "-sc", "query=bash").split() == [
-        "start_point.",
-        "start_point=",
+    """What the installed helper calls (`dough -sc query=bash`) and the issue's form
+    (`dough run -sc query=bash`); the installed bash function itself:
+    test_installed_bash_completion_completes."""
+    queries = [
+        ("dough run start_p", ["-sc", "query=bash"]),
+        ("dough run start_p", ["run", "-sc", "query=bash"]),
+        ("dough run material=", ["-sc", "query=fish"]),
+        ("dough rep", ["-sc", "query=bash"]),
+        ("", ["run", "-sc", "install=fish"]),
     ]
-    assert _complete("dough run start_p", "run", "-sc", "query=bash").split() == [
-        "start_point.",
-        "start_point=",
+    proc = subprocess.run(
+        [sys.executable, "-c", COMPLETE],
+        input=json.dumps(queries),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    results = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert [code for code, _ in results] == [0] * len(queries)
+    top, run, materials, names, fish = (out for _, out in results)
+    assert top.split() == run.split() == ["start_point.", "start_point="]
+    assert materials.splitlines() == [  # the material/base schema is not an option
+        "material=kinetic_sand",
+        "material=plasticine",
+        "material=play_doh",
     ]
-    materials = _complete("dough run material=", "-sc", "query=fish").splitlines()
-    assert materials == ["material=kinetic_sand", "material=plasticine", "material=play_doh"]
-    assert _complete("dough rep", "-sc", "query=bash").split() == ["replay", "report"]
-    fish = _dough("run", "-sc", "install=fish", cwd=ROOT, timeout=60).stdout
+    assert names.split() == ["replay", "report"]
     assert "complete -c dough -x -a '(hydra_fish_completion)'" in fish
 
 
