@@ -19,8 +19,12 @@ Fields without bounds are only checked for finiteness; ``bool`` is not a number 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
+import types
+import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -151,8 +155,65 @@ def _check_value(key: str, value: Any, bounds: Bounds) -> None:
 def typed_params(schema: type, values: Mapping[str, Any], prefix: str = "") -> Any:
     """``values`` (plain data, e.g. parsed from the command line) as the params
     dataclass ``schema``: types converted and checked as Hydra does, unknown keys
-    refused, numbers checked; one :class:`ConfigError` naming ``prefix`` + the key."""
+    refused, numbers checked; one :class:`ConfigError` naming ``prefix`` + the key.
+
+    Values that already have their fields' types (what Hydra composed against the same
+    schemas) are built directly, ~100x faster; anything else, and every error, takes
+    OmegaConf's path, which converts and names the key."""
+    direct = _direct(schema, values)
+    if direct is not None:
+        return direct
     return OmegaConf.to_object(typed_node(OmegaConf.structured(schema), values, prefix))
+
+
+@functools.cache
+def _hints(schema: type) -> dict[str, Any]:
+    return typing.get_type_hints(schema)
+
+
+def _matches(hint: Any, value: Any) -> bool:
+    """Whether ``value`` already has the type ``hint`` (no conversion needed)."""
+    if hint is Any:
+        return True
+    if hint is float:
+        return isinstance(value, float)
+    if hint in (int, str, bool):
+        return type(value) is hint
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (types.UnionType, typing.Union):
+        return any(_matches(a, value) for a in args)
+    if hint is type(None):
+        return value is None
+    if origin is list:
+        return isinstance(value, list) and all(_matches(args[0], v) for v in value)
+    if origin is dict:
+        return isinstance(value, dict) and all(
+            _matches(args[0], k) and _matches(args[1], v) for k, v in value.items()
+        )
+    return False
+
+
+def _direct(schema: type, values: Mapping[str, Any]) -> Any:
+    """``schema(**values)`` with nested params built the same way, or None when a value
+    is not already of its field's type (or the params refuse it)."""
+    hints = _hints(schema)
+    known = {f.name for f in dataclasses.fields(schema)}
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            return None
+        hint = hints[key]
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+            value = _direct(hint, value)
+            if value is None:
+                return None
+        elif not _matches(hint, value):
+            return None
+        kwargs[key] = copy.deepcopy(value) if isinstance(value, list | dict) else value
+    try:
+        return schema(**kwargs)
+    except ConfigError:  # the slow path names the full key
+        return None
 
 
 def typed_node(schema: DictConfig, values: Mapping[str, Any], prefix: str = "") -> DictConfig:
