@@ -68,6 +68,9 @@ JOINT_LIMITS_DEG: tuple[tuple[float, float], ...] = (
 )
 
 VELOCITY_LIMIT = math.pi  # rad/s, every joint
+#: The most the arm presses down (N): where its servos' compliance saturates (the
+#: original rig's press, docs/SIMULATOR.md); policies keep their strokes below it.
+PRESS_FORCE_CAP_N = 40.0
 
 
 def _skew(w: FloatArray) -> FloatArray:

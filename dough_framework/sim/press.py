@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from dough_framework.robot.arm import PRESS_FORCE_CAP_N
 from dough_framework.types import FloatArray
 
 #: Thinnest layer (m) used in the friction-hill factor (keeps it finite on the plate).
@@ -40,7 +41,7 @@ class ArmSpring:
     """The arm's vertical compliance as seen by the pin."""
 
     stiffness_n_per_m: float = 400.0
-    force_cap_n: float = 40.0
+    force_cap_n: float = PRESS_FORCE_CAP_N
     contact_ee_z: float = 0.06
 
 

@@ -15,25 +15,22 @@ and its estimates into the Plan and a row of ``lookahead.csv`` in the run folder
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
-from dough_framework.lookahead.candidates import CandidateParams
-from dough_framework.lookahead.estimate import EstimateParams
-from dough_framework.lookahead.model import model_for_run
-from dough_framework.lookahead.policy import LookaheadPolicy, PushPolicy
-from dough_framework.lookahead.search import SearchParams
-from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
 from dough_framework.protocols import ShrinkPolicy
 from dough_framework.registry import Params, Register
-from dough_framework.sim.press import ArmSpring
+from dough_framework.robot.arm import PRESS_FORCE_CAP_N
 from dough_framework.types import IterationRecord, Observation, Plan, Target
+from dough_framework.validation import bounded
+
+if TYPE_CHECKING:  # the model (the sim's compiled physics, scipy) loads with the policy
+    from dough_framework.lookahead.policy import LookaheadPolicy, PushPolicy
 
 #: Columns of ``lookahead.csv`` (one row per planned iteration).
 LOG_COLUMNS = ("frame", "iou", "predicted_iou", "flow_stress_pa", "candidates", "evaluated")
@@ -54,29 +51,17 @@ class LookaheadParams(Params):
     material: str = ""
     grid_cell_m: float = 0.002
     grid_size_m: float = 0.24
-    beam: int = 3
-    discount: float = 0.9
-    n_directions: int = 3
-    n_crests: int = 2
-    neighbour_m: float = 0.008
-    n_heights: int = 3
-    band_m: float = 0.005
-    force_limit_n: float = ArmSpring.force_cap_n
+    beam: int = bounded(3, ge=0)
+    discount: float = bounded(0.9, ge=0.0)
+    n_directions: int = bounded(3, ge=1)
+    n_crests: int = bounded(2, ge=0)
+    neighbour_m: float = bounded(0.008, ge=0.0)
+    n_heights: int = bounded(3, ge=1)
+    band_m: float = bounded(0.005, ge=0.0)
+    force_limit_n: float = bounded(PRESS_FORCE_CAP_N, gt=0.0)
     pushes: list[str] = field(default_factory=lambda: ["side"])
     adapt: bool = True
     tactile: bool = True
-
-
-def _check(params: LookaheadParams) -> None:
-    counts = ("beam", "n_directions", "n_crests", "n_heights")
-    for key in counts:
-        if getattr(params, key) < (0 if key in ("beam", "n_crests") else 1):
-            raise ConfigError(f"policy lookahead: {key} must be >= 1 (beam, n_crests >= 0)")
-    for key in ("band_m", "neighbour_m", "discount"):
-        if not (math.isfinite(getattr(params, key)) and getattr(params, key) >= 0):
-            raise ConfigError(f"policy lookahead: {key} must be a number >= 0")
-    if not params.force_limit_n > 0:
-        raise ConfigError("policy lookahead: force_limit_n must be > 0 N")
 
 
 class LoggedPolicy:
@@ -113,11 +98,16 @@ def _push(shrink: ShrinkPolicy, press: PressParams) -> PushPolicy:
 
 def make_lookahead(params: LookaheadParams, ctx: RunContext) -> LoggedPolicy:
     """The look-ahead policy for one run (see the module docstring)."""
-    _check(params)
-    press = PressParams(**ctx.section("press"))
+    from dough_framework.lookahead.candidates import CandidateParams
+    from dough_framework.lookahead.estimate import EstimateParams
+    from dough_framework.lookahead.model import model_for_run
+    from dough_framework.lookahead.policy import LookaheadPolicy
+    from dough_framework.lookahead.search import SearchParams
+
+    press = ctx.run.press
     model = model_for_run(ctx, params.material)
     pushes = [_push(ctx.create("shrink", {"name": name}), press) for name in params.pushes]
-    perception = PerceptionParams(**ctx.section("perception"))
+    perception = ctx.run.perception
     policy = LookaheadPolicy(
         model,
         press,
