@@ -88,6 +88,28 @@ def _jobs_complete(sweep: Path, n: int) -> list[Path]:
     return [job.path for job in state.jobs]
 
 
+def test_what_a_local_plugin_registers_unpickles_in_a_fresh_process(tmp_path: Path) -> None:
+    """A worker inherits DOUGH_PLUGIN_DIR and imports the same file under the same name,
+    before (and without) building a plugin manager."""
+    import pickle
+
+    from dough_framework.plugin_manager import build_plugin_manager
+
+    folder = _plugin_dir(tmp_path)
+    entry = build_plugin_manager(plugin_dir=folder).registry("start_points").get("shifted")
+    assert entry.config.__module__ == "dough_framework.local_plugins.shifted"
+    data = pickle.dumps((entry.config, entry.factory, entry.config(name="shifted", offset_m=0.01)))
+    load = "import pickle, sys; c, f, p = pickle.loads(sys.stdin.buffer.read()); print(p.offset_m)"
+    proc = subprocess.run(
+        [sys.executable, "-c", load],
+        input=data,
+        capture_output=True,
+        timeout=60,
+        env={**os.environ, "DOUGH_PLUGIN_DIR": str(folder)},
+    )
+    assert proc.returncode == 0 and proc.stdout.strip() == b"0.01", proc.stderr[-2000:]
+
+
 @pytest.mark.slow
 def test_local_plugin_in_a_sweep_with_two_loky_workers(tmp_path: Path) -> None:
     sweep = tmp_path / "sweep"
