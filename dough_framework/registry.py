@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from dough_framework.errors import ConfigError, PluginError
 from dough_framework.protocols import KIND_PROTOCOLS
-from dough_framework.validation import typed_params
-from dough_framework.validation import check_params
+from dough_framework.validation import check_params, typed_params
 
 if TYPE_CHECKING:
     from dough_framework.context import RunContext

@@ -240,7 +240,8 @@ def detect_circle(
         raise PerceptionError(
             f"frame {frame.index}: no target circle found (radius "
             f"{params.hough_min_radius}-{params.hough_max_radius} px) in the workspace: "
-            "check the sheet is in view and lit, or set target.detect=false"
+            "check the sheet is in view and lit, or place the designed target without "
+            "detection (dough run: target.detect=false; dough perceive: -p detect=false)"
         )
     return u, v, r, "fit"
 
@@ -266,7 +267,8 @@ def detect_ellipse(
     if box is None or min(box[1]) < 10:
         raise PerceptionError(
             f"frame {frame.index}: no target ellipse outline found in the workspace: "
-            "check the sheet is in view, or set target.detect=false"
+            "check the sheet is in view, or place the designed target without detection "
+            "(dough run: target.detect=false; dough perceive: -p detect=false)"
         )
     (cx, cy), (w, h), ang = box
     return (float(cx), float(cy)), (float(w), float(h)), float(ang)
