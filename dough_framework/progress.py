@@ -1,7 +1,8 @@
 """Progress of a long command (calibration, sweeps, tactile, reports over many runs).
 
 On a terminal, one bar that redraws itself in place (count, rate, elapsed time, time
-left); otherwise (a pipe, a log file, CI) one plain line per step, so logs stay
+left); otherwise (a pipe, a log file, CI) plain lines: the first step, every step with
+a note, then at most one every ``PLAIN_EVERY_S`` seconds, and the last, so logs stay
 readable. Wall-clock time is read here only, never inside the loop.
 """
 
@@ -15,6 +16,8 @@ from types import TracebackType
 from typing import TextIO
 
 BAR_WIDTH = 20
+#: Plain mode: the least time between two lines of steps without a note.
+PLAIN_EVERY_S = 5.0
 
 
 def duration(seconds: float) -> str:
@@ -99,6 +102,7 @@ class Progress:
         self.started = clock()
         self.done = 0
         self._drawn = False
+        self._plain_at: float | None = None
 
     def line(self) -> str:
         """``label: 3/30 evaluations, 14.2 s/evaluation, 42 s elapsed, about 6 min left``."""
@@ -112,7 +116,11 @@ class Progress:
         plain line."""
         self.done += steps
         if not self.tty:
-            print(self.line() + (f": {note}" if note else ""), file=self.stream, flush=True)
+            now = self.clock()
+            due = self._plain_at is None or now - self._plain_at >= PLAIN_EVERY_S
+            if note or due or self.done == self.total:
+                self._plain_at = now
+                print(self.line() + (f": {note}" if note else ""), file=self.stream, flush=True)
             return
         if note:
             self.note(note)

@@ -36,6 +36,19 @@ def test_plain_lines_count_rate_and_time_left() -> None:
     )
 
 
+def test_plain_lines_of_quick_steps_are_few() -> None:
+    out, clock = io.StringIO(), _Clock()
+    with Progress(30, "report: reading", "runs", stream=out, tty=False, clock=clock) as bar:
+        for _ in range(30):
+            clock.now += 0.01
+            bar.update()
+    lines = out.getvalue().splitlines()
+    assert [line.split(",")[0] for line in lines] == [
+        "report: reading: 1/30 runs",
+        "report: reading: 30/30 runs",
+    ]
+
+
 def test_terminal_bar_redraws_in_place_and_keeps_notes() -> None:
     out, clock = io.StringIO(), _Clock()
     with Progress(2, "tactile", "materials", stream=out, tty=True, clock=clock) as bar:
