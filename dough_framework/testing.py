@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, cast
@@ -37,7 +38,9 @@ from dough_framework.types import Observation, Plan, StartChoice, Target
 #: Overrides of a quick episode: the small camera, no files written.
 QUICK = ["+resolution=qvga", "observers=[]"]
 #: The sample observations of each plugin manager (one short run serves every check).
-_SAMPLES: dict[int, list[tuple[Observation, Target]]] = {}
+_SAMPLES: weakref.WeakKeyDictionary[DoughPluginManager, list[tuple[Observation, Target]]] = (
+    weakref.WeakKeyDictionary()
+)
 
 
 def plugin_manager(*plugins: object) -> DoughPluginManager:
@@ -134,10 +137,9 @@ def check_plugin(
     if workdir is None:
         raise ValueError("check_plugin needs a workdir for the sample run of a policy")
     section = {**(values or {}), "name": name}
-    key = id(pm)
-    if key not in _SAMPLES:
-        _SAMPLES[key] = observations(pm, workdir / "samples")
-    samples = _SAMPLES[key]
+    if pm not in _SAMPLES:
+        _SAMPLES[pm] = observations(pm, workdir / "samples")
+    samples = _SAMPLES[pm]
     assert samples, "the sample run produced no observation"
     from dough_framework.app import compose_config
 
