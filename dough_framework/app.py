@@ -25,6 +25,7 @@ from hydra.experimental.callback import Callback
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
+from dough_framework import compose_once
 from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
 from dough_framework.experiments import ray_launcher, sweep_check
@@ -158,6 +159,7 @@ def main(overrides: list[str]) -> int:
     ConfigStore.instance().store(group="hydra/help", name="dough", node=help_node(pm))
     _MAIN_PM[:] = [pm]
     sweep_check.install()  # a sweep checks a covering subset of its jobs up front
+    compose_once.install()  # a run composes its config once, not twice
     argv = sys.argv
     internal = search_path_overrides(pm)
     if "-sc" in overrides or "--shell-completion" in overrides:
