@@ -2,8 +2,9 @@
 
 Frames come from one simulated episode (640x480 colour + depth); each is then pushed
 through the same Perception and Planner the kernel builds, once per start-point policy.
-Prints the median milliseconds per frame and the split between the stages. Run on one
-core: ``OMP_NUM_THREADS=1 python bench/bench_frame.py``.
+Prints the median milliseconds per frame (wall, then CPU: the steadier number on a
+shared machine) and the split between the stages, one thread (OpenMP and OpenCV):
+``python bench/bench_frame.py [REPEATS]``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
 
 from dough_framework import hookimpl  # noqa: E402
 from dough_framework.app import compose_config  # noqa: E402
@@ -41,6 +44,7 @@ class _KeepFrames:
 
 def main(repeats: int = 3) -> None:
     warnings.simplefilter("ignore")
+    cv2.setNumThreads(1)
     keep = _KeepFrames()
     pm = build_plugin_manager(extra=(keep,))
     config = compose_config(["observers=[]"], pm)
@@ -66,25 +70,26 @@ def main(repeats: int = 3) -> None:
                 shrink=pm.registry("shrink").create("disabled", ctx, {}),
                 press=PressParams(),
             )
-            t_obs: list[float] = []
-            t_eval: list[float] = []
-            t_plan: list[float] = []
+            wall: list[list[float]] = [[], [], []]  # perceive, evaluate, plan
+            cpu: list[list[float]] = [[], [], []]
             for _ in range(repeats):
                 for frame in keep.frames:
-                    t0 = time.perf_counter()
+                    t = [(time.perf_counter(), time.process_time())]
                     obs = perception.observe(frame)
-                    t1 = time.perf_counter()
+                    t.append((time.perf_counter(), time.process_time()))
                     perception.evaluate(obs, target)
-                    t2 = time.perf_counter()
+                    t.append((time.perf_counter(), time.process_time()))
                     planner.plan(obs, target)
-                    t3 = time.perf_counter()
-                    t_obs.append(t1 - t0)
-                    t_eval.append(t2 - t1)
-                    t_plan.append(t3 - t2)
-            med = [1000 * statistics.median(v) for v in (t_obs, t_eval, t_plan)]
+                    t.append((time.perf_counter(), time.process_time()))
+                    for k in range(3):
+                        wall[k].append(t[k + 1][0] - t[k][0])
+                        cpu[k].append(t[k + 1][1] - t[k][1])
+            med = [1000 * statistics.median(v) for v in wall]
+            med_cpu = [1000 * statistics.median(v) for v in cpu]
             print(
                 f"{start:14s} total {sum(med):6.2f} ms  (perceive {med[0]:5.2f}, "
-                f"evaluate {med[1]:5.2f}, plan {med[2]:5.2f})"
+                f"evaluate {med[1]:5.2f}, plan {med[2]:5.2f}); CPU {sum(med_cpu):6.2f} ms "
+                f"(perceive {med_cpu[0]:5.2f}, evaluate {med_cpu[1]:5.2f}, plan {med_cpu[2]:5.2f})"
             )
 
 

@@ -1,43 +1,77 @@
 """Point-cloud filtering in the base frame: workspace crop, plate removal, voxel grid
-and statistical outlier removal (open3d), as the original pipeline did."""
+and statistical outlier removal, as the original pipeline did with open3d.
+
+The voxel grid and the outlier removal compute what open3d's ``voxel_down_sample`` and
+``remove_statistical_outlier`` compute, in the same floating-point order (sums taken
+one term after another, as open3d's loops do), so their clouds are the same numbers
+(``tests/test_perception_cloud.py`` compares them with open3d's where it is installed);
+numpy and scipy do it without importing open3d (0.7 s) into every run.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-import open3d as o3d
+from scipy.spatial import cKDTree
 
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.types import FloatArray
-
-o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+from dough_framework.types import BoolArray, FloatArray
 
 
 def crop(points: FloatArray, params: PerceptionParams, min_z: float | None = None) -> FloatArray:
     """Points inside the workspace box and at least ``min_z`` (default: the plate
     threshold ``plate_height_m``) above the plate."""
-    lo = np.asarray(params.crop_min, dtype=np.float64)
-    hi = np.asarray(params.crop_max, dtype=np.float64)
-    keep = np.all((points >= lo) & (points <= hi), axis=1)
-    keep &= points[:, 2] >= (params.plate_height_m if min_z is None else min_z)
+    (x0, y0, z0), (x1, y1, z1) = params.crop_min, params.crop_max
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    keep = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & (z >= z0) & (z <= z1)
+    keep &= z >= (params.plate_height_m if min_z is None else min_z)
     out: FloatArray = points[keep]
     return out
 
 
+def voxel_average(points: FloatArray, size: float) -> FloatArray:
+    """The mean of the points in each occupied cube of edge ``size`` (cubes counted
+    from half a cube below the smallest coordinates, as open3d does), in cube order."""
+    lo = points.min(axis=0) - size * 0.5
+    cell = np.floor((points - lo) / size).astype(np.int64)
+    span = cell.max(axis=0) + 1
+    key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
+    _, voxel, counts = np.unique(key, return_inverse=True, return_counts=True)
+    voxel = voxel.ravel()
+    sums = np.empty((len(counts), 3))
+    for d in range(3):  # bincount adds in input order, as open3d's accumulation does
+        sums[:, d] = np.bincount(voxel, weights=points[:, d], minlength=len(counts))
+    out: FloatArray = sums / counts[:, None].astype(np.float64)
+    return out
+
+
+def inliers(points: FloatArray, neighbors: int, std_ratio: float) -> BoolArray:
+    """Statistical outlier test: a point is kept when the mean distance to its
+    ``neighbors`` nearest points (itself included) is positive and below the mean of
+    those means plus ``std_ratio`` standard deviations (Bessel-corrected)."""
+    dist, _ = cKDTree(points).query(points, k=neighbors)
+    total = np.zeros(len(points))
+    for k in range(neighbors):  # nearest first, one term at a time
+        total = total + dist[:, k]
+    mean = total / neighbors
+    positive = mean > 0
+    cloud_mean = np.cumsum(np.where(positive, mean, 0.0))[-1] / len(points)
+    square = np.where(positive, (mean - cloud_mean) * (mean - cloud_mean), 0.0)
+    std = np.sqrt(np.cumsum(square)[-1] / (len(points) - 1))
+    keep: BoolArray = positive & (mean < cloud_mean + std_ratio * std)
+    return keep
+
+
 def downsample(points: FloatArray, params: PerceptionParams) -> FloatArray:
-    """Voxel-grid average (``voxel_size_m``), then statistical outlier removal."""
+    """Voxel-grid average (``voxel_size_m``), then statistical outlier removal; the
+    points sorted by x, then y, then z."""
     if len(points) == 0:
         return points.reshape(0, 3)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
     if params.voxel_size_m > 0:
-        pcd = pcd.voxel_down_sample(params.voxel_size_m)
-    n = len(pcd.points)
-    if params.outlier_neighbors > 0 and n > params.outlier_neighbors:
-        pcd, _ = pcd.remove_statistical_outlier(
-            nb_neighbors=params.outlier_neighbors, std_ratio=params.outlier_std_ratio
-        )
-    out: FloatArray = np.asarray(pcd.points, dtype=np.float64)
-    # open3d's voxel order depends on hashing; sort so the cloud is reproducible.
-    return out[np.lexsort((out[:, 2], out[:, 1], out[:, 0]))]
+        points = voxel_average(points, params.voxel_size_m)
+    if params.outlier_neighbors > 0 and len(points) > params.outlier_neighbors:
+        points = points[inliers(points, params.outlier_neighbors, params.outlier_std_ratio)]
+    out: FloatArray = points[np.lexsort((points[:, 2], points[:, 1], points[:, 0]))]
+    return out
 
 
 def filter_cloud(points: FloatArray, params: PerceptionParams) -> FloatArray:

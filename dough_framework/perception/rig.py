@@ -16,6 +16,7 @@ cannot interpret.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -356,9 +357,20 @@ def plate_roi(
     (x0, y0), (x1, y1) = crop_min[:2], crop_max[:2]
     corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
     uv = rig.plate_to_pixel(corners, frame)
+    return _quadrilateral(h, w, np.ascontiguousarray(uv, dtype=np.float64).tobytes())
+
+
+@functools.lru_cache(maxsize=8)
+def _quadrilateral(h: int, w: int, corners: bytes) -> BoolArray:
+    """The (read-only) ``h x w`` mask of the convex quadrilateral with pixel corners
+    ``corners`` (4 x 2 float64 bytes; none when one is not finite). A fixed camera
+    gives the same corners every frame, so the mask is drawn once."""
+    uv = np.frombuffer(corners, dtype=np.float64).reshape(4, 2)
     roi = np.zeros((h, w), dtype=np.uint8)
     if np.all(np.isfinite(uv)):
         shift = 4
         pts = np.rint(uv * (1 << shift)).astype(np.int32)
         cv2.fillConvexPoly(roi, pts, 1, lineType=cv2.LINE_8, shift=shift)
-    return roi.astype(bool)
+    mask = roi.astype(bool)
+    mask.setflags(write=False)
+    return mask

@@ -98,7 +98,7 @@ def _candidate_box(
     if len(ys) == 0:
         return None
     y0, y1, x0, x1 = int(ys[0]), int(ys[-1]) + 1, int(xs[0]), int(xs[-1]) + 1
-    small = np.ascontiguousarray(color[y0:y1:2, x0:x1:2])
+    small = _every_other_pixel(color[y0:y1, x0:x1])
     found = _strict(small, np.ascontiguousarray(roi[y0:y1:2, x0:x1:2]).astype(np.uint8), params)
     rows, cols = np.nonzero(found.any(axis=1))[0], np.nonzero(found.any(axis=0))[0]
     if len(rows) == 0:
@@ -110,6 +110,17 @@ def _candidate_box(
         max(x0, x0 + 2 * int(cols[0]) - m),
         min(x1, x0 + 2 * int(cols[-1]) + 2 + m),
     )
+
+
+def _every_other_pixel(image: UInt8Array) -> UInt8Array:
+    """``image[::2, ::2]`` (H x W x 3) as a contiguous array, copied three bytes at a
+    time (numpy copies a strided uint8 image byte by byte)."""
+    h, w = image.shape[:2]
+    if not image.flags.c_contiguous and image.strides[1:] != (3, 1):
+        image = np.ascontiguousarray(image)
+    pixels = np.lib.stride_tricks.as_strided(image.view(np.dtype("V3")), (h, w), image.strides[:2])
+    out: UInt8Array = np.ascontiguousarray(pixels[::2, ::2]).view(np.uint8)
+    return out.reshape((h + 1) // 2, (w + 1) // 2, 3)
 
 
 def _strict(bgr: UInt8Array, roi: CvMask, params: PerceptionParams) -> CvMask:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
 from dough_framework import hookimpl
 from dough_framework.config import RunParams
@@ -38,7 +38,7 @@ from dough_framework.recording.replay_session import (
 from dough_framework.registry import KINDS
 from dough_framework.sim.materials import MaterialParams
 from dough_framework.types import Frame
-from dough_framework.validation import typed_node
+from dough_framework.validation import typed_node, typed_params
 
 #: Config sections that name a plugin replay uses as recorded (sensor, actuator and
 #: observers are replaced).
@@ -86,24 +86,55 @@ def check_stored_config(config: dict[str, Any], pm: DoughPluginManager, path: Pa
             )
     if "seed" not in config:
         raise RecordingError(f"{path}: stored config has no 'seed'; the recording was edited")
+    replayed = {k: v for k, v in config.items() if k not in _REPLACED}
+    schemas = _section_schemas(config, pm)
     try:
-        replayed = {k: v for k, v in config.items() if k not in _REPLACED}
-        OmegaConf.to_object(typed_node(_stored_schema(config, pm), replayed))  # + own rules
+        _build_sections(replayed, schemas)
     except ConfigError as exc:
-        raise RecordingError(f"{path}: stored config: {exc}") from None
+        raise RecordingError(
+            f"{path}: stored config: {_whole_error(replayed, schemas, exc)}"
+        ) from None
 
 
-def _stored_schema(config: dict[str, Any], pm: DoughPluginManager) -> DictConfig:
-    """The typed schema of ``config``: the run's, each plugin section's params dataclass
-    (by the name it holds) and the material's."""
-    schema = OmegaConf.structured(RunParams)
+def _section_schemas(config: dict[str, Any], pm: DoughPluginManager) -> dict[str, type]:
+    """The params dataclass of each section of ``config`` that has one: each plugin
+    section's (by the name it holds) and the material's."""
+    schemas: dict[str, type] = {}
     for kind, group in KINDS.items():
         section = config.get(group)
         name = section.get("name") if isinstance(section, dict) else None
         if group not in _REPLACED and isinstance(name, str) and name in pm.registry(kind).names():
-            schema[group] = OmegaConf.structured(pm.registry(kind).get(name).config)
-    schema.material = OmegaConf.structured(MaterialParams)
-    return schema
+            schemas[group] = pm.registry(kind).get(name).config
+    schemas["material"] = MaterialParams
+    return schemas
+
+
+def _whole_error(
+    replayed: dict[str, Any], schemas: dict[str, type], error: ConfigError
+) -> ConfigError:
+    """The error of OmegaConf's merge of the whole config (it names the first bad
+    key in the config's order), else ``error``."""
+    schema = OmegaConf.structured(RunParams)
+    for group, params in schemas.items():
+        schema[group] = OmegaConf.structured(params)
+    try:
+        OmegaConf.to_object(typed_node(schema, replayed))  # + own rules
+    except ConfigError as whole:
+        return whole
+    return error
+
+
+def _build_sections(replayed: dict[str, Any], schemas: dict[str, type]) -> None:
+    """Build the run's params and each section's (direct where the values already
+    have their types: a stored config is what Hydra typed); ConfigError otherwise."""
+    typed_params(RunParams, {k: v for k, v in replayed.items() if k not in schemas})
+    for group, params in schemas.items():
+        section = replayed.get(group)
+        if section is None:
+            continue
+        if not isinstance(section, dict):
+            raise ConfigError(f"{group}: not a mapping")
+        typed_params(params, section, f"{group}.")
 
 
 def replay_config(recording: Recording, pm: DoughPluginManager) -> dict[str, Any]:
