@@ -30,7 +30,7 @@ def _clouds(seed: int, count: int) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("size", [0.004, 0.0015, 0.001])
 def test_voxel_average_is_open3d_voxel_down_sample(size: float) -> None:
-    for pts in _clouds(1, 40):
+    for pts in _clouds(1, 40) + [np.random.default_rng(9).uniform(-1, 1, (3000, 3))]:
         theirs = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)).voxel_down_sample(size)
         np.testing.assert_array_equal(
             _sorted(voxel_average(pts, size)), _sorted(np.asarray(theirs.points))

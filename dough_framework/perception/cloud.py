@@ -31,14 +31,23 @@ def crop(points: FloatArray, params: PerceptionParams, min_z: float | None = Non
 def voxel_average(points: FloatArray, size: float) -> FloatArray:
     """The mean of the points in each occupied cube of edge ``size`` (cubes counted
     from half a cube below the smallest coordinates, as open3d does), in cube order."""
-    lo = points.min(axis=0) - size * 0.5
+    columns = range(3)  # column by column: numpy reduces an (N, 3) array's axis 0 slowly
+    lo = np.array([points[:, d].min() for d in columns]) - size * 0.5
     cell = np.floor((points - lo) / size).astype(np.int64)
-    span = cell.max(axis=0) + 1
+    span = [int(cell[:, d].max()) + 1 for d in columns]
     key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
-    _, voxel, counts = np.unique(key, return_inverse=True, return_counts=True)
-    voxel = voxel.ravel()
+    cubes = span[0] * span[1] * span[2]
+    if cubes <= 8 * len(points) + 4096:  # a small grid: count in it, no sort
+        counts = np.bincount(key, minlength=cubes)
+        occupied = np.flatnonzero(counts)
+        rank = np.zeros(cubes, dtype=np.int64)
+        rank[occupied] = np.arange(len(occupied))
+        voxel, counts = rank[key], counts[occupied]
+    else:
+        _, voxel, counts = np.unique(key, return_inverse=True, return_counts=True)
+        voxel = voxel.ravel()
     sums = np.empty((len(counts), 3))
-    for d in range(3):  # bincount adds in input order, as open3d's accumulation does
+    for d in columns:  # bincount adds in input order, as open3d's accumulation does
         sums[:, d] = np.bincount(voxel, weights=points[:, d], minlength=len(counts))
     out: FloatArray = sums / counts[:, None].astype(np.float64)
     return out

@@ -236,6 +236,7 @@ class PinholeRig(CameraRig):
         )
         self.override_frame = override_frame
         self._fallback = original_camera()
+        self._checked: tuple[bytes, FloatArray] | None = None
 
     def camera(self, frame: Frame) -> Camera:
         """The camera of ``frame``: its own calibration unless missing or overridden."""
@@ -256,10 +257,18 @@ class PinholeRig(CameraRig):
         if self.extrinsic is not None and (self.override_frame or ext is None):
             to_base = self.extrinsic
         elif ext is not None:
-            to_base = as_transform(ext, f"frame {frame.index} camera_to_base")
+            to_base = self._frame_extrinsic(ext, frame.index)
         else:
             to_base = fb.to_base
         return Camera(float(fx), float(fy), float(cx), float(cy), float(scale), to_base)
+
+    def _frame_extrinsic(self, ext: npt.ArrayLike, index: int) -> FloatArray:
+        """A frame's ``camera_to_base`` checked (the last one kept: a fixed camera sends
+        the same matrix with every frame)."""
+        key = np.asarray(ext, dtype=np.float64).tobytes()
+        if self._checked is None or self._checked[0] != key:
+            self._checked = (key, as_transform(ext, f"frame {index} camera_to_base").copy())
+        return self._checked[1]
 
     def pixel_to_plate(self, uv: npt.ArrayLike, frame: Frame) -> FloatArray:
         """Ray-plane intersection with z = 0 (NaN for rays that miss the plate)."""
