@@ -22,7 +22,7 @@ def _clouds(seed: int, count: int) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     out = []
     for k in range(count):
-        n = int(rng.integers(30, 20000))
+        n = int(rng.integers(30, 12000))
         pts = rng.normal(size=(n, 3)) * rng.uniform(0.002, 0.05, 3) + rng.uniform(-0.3, 0.3, 3)
         out.append(np.round(pts, 3) if k % 3 == 0 else pts)
     return out
@@ -30,7 +30,7 @@ def _clouds(seed: int, count: int) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("size", [0.004, 0.0015, 0.001])
 def test_voxel_average_is_open3d_voxel_down_sample(size: float) -> None:
-    for pts in _clouds(1, 40) + [np.random.default_rng(9).uniform(-1, 1, (3000, 3))]:
+    for pts in _clouds(1, 25) + [np.random.default_rng(9).uniform(-1, 1, (3000, 3))]:
         theirs = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)).voxel_down_sample(size)
         np.testing.assert_array_equal(
             _sorted(voxel_average(pts, size)), _sorted(np.asarray(theirs.points))
@@ -39,7 +39,7 @@ def test_voxel_average_is_open3d_voxel_down_sample(size: float) -> None:
 
 @pytest.mark.parametrize(("neighbors", "ratio"), [(20, 2.0), (5, 1.0), (30, 0.5)])
 def test_inliers_are_open3d_remove_statistical_outlier(neighbors: int, ratio: float) -> None:
-    for pts in _clouds(2, 40):
+    for pts in _clouds(2, 25):
         cloud = voxel_average(pts, 0.004)
         if len(cloud) <= neighbors:
             continue

@@ -49,10 +49,9 @@ class SensorNoise:
         q = np.arange(1, 65536, dtype=np.float64)
         mm = np.minimum(np.rint(1000.0 * self.fb / (q * self.step)), 65535)
         self._mm_of_q = np.concatenate([[0], mm]).astype(np.uint16)
-        levels = np.clip(np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0)), -255, 255)
-        # the grey levels of a draw split into what is added and what is taken away
-        self._color_up = np.maximum(levels, 0).astype(np.uint8)
-        self._color_down = np.maximum(-levels, 0).astype(np.uint8)
+        levels = np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0))
+        # a draw of 128 or more adds its level's size, a lower one takes it away
+        self._color_size = np.clip(np.abs(levels), 0, 255).astype(np.uint8)
 
     def _corr_std(self) -> float:
         """Std of unit white noise after the correlation blur (1 without one)."""
@@ -71,10 +70,11 @@ class SensorNoise:
         if p.flying_fraction > 0:
             for v0, v1, u0, u1 in boxes:
                 depth_m[v0:v1, u0:u1] = self._flying_pixels(depth_m[v0:v1, u0:u1])
-        disparity = F32(self.fb / self.step) / depth_m  # in subpixel steps
-        if p.disparity_sigma_px > 0:
-            disparity += self._disparity_noise()
-        q = np.clip(np.rint(disparity), 0, 65535).astype(np.uint16)
+        disparity = F32(self.fb / self.step) / depth_m  # in subpixel steps (depth > 0)
+        noise = self._disparity_noise() if p.disparity_sigma_px > 0 else 0.0
+        # OpenCV adds in float32 as numpy does, then rounds half to even and saturates
+        # to 16 bits: np.clip(np.rint(disparity + noise), 0, 65535) in one pass
+        q = cv2.add(disparity, noise, dtype=cv2.CV_16U)
         depth_mm: UInt16Array = np.take(self._mm_of_q, q)
         for (v0, v1, u0, u1), shadow in zip(boxes, shadows, strict=True):
             if shadow is not None:
@@ -146,11 +146,15 @@ class SensorNoise:
 
     def add_color_noise(self, color: UInt8Array, draw: UInt8Array) -> UInt8Array:
         """``color`` plus the grey levels of the uniform ``draw`` (0..255 each, through
-        the normal quantile table), saturating at 0 and 255. A level is either added or
-        taken away, so two saturating 8-bit steps give the one clipped sum (a third of
-        the time of a signed 16-bit add)."""
-        up = cv2.add(color, cv2.LUT(draw, self._color_up))
-        return np.asarray(cv2.subtract(up, cv2.LUT(draw, self._color_down)), np.uint8)
+        the normal quantile table), saturating at 0 and 255. The upper half of the
+        draws has the positive levels, the lower half the negative ones, so one table
+        of sizes and two saturating 8-bit steps give the clipped sum (half the time of
+        a signed 16-bit add)."""
+        flat = draw.reshape(draw.shape[0], -1)  # one channel: compare per byte
+        size = cv2.LUT(flat, self._color_size)
+        up = cv2.bitwise_and(size, cv2.compare(flat, 128, cv2.CMP_GE))
+        noisy = cv2.subtract(cv2.add(color.reshape(flat.shape), up), cv2.subtract(size, up))
+        return np.asarray(noisy, np.uint8).reshape(color.shape)
 
 
 def uniform_integers(
