@@ -74,7 +74,7 @@ class SensorNoise:
         noise = self._disparity_noise() if p.disparity_sigma_px > 0 else 0.0
         # OpenCV adds in float32 as numpy does, then rounds half to even and saturates
         # to 16 bits: np.clip(np.rint(disparity + noise), 0, 65535) in one pass
-        q = cv2.add(disparity, noise, dtype=cv2.CV_16U)
+        q = np.asarray(cv2.add(disparity, noise, dtype=cv2.CV_16U), np.uint16)
         depth_mm: UInt16Array = np.take(self._mm_of_q, q)
         for (v0, v1, u0, u1), shadow in zip(boxes, shadows, strict=True):
             if shadow is not None:
@@ -152,7 +152,7 @@ class SensorNoise:
         a signed 16-bit add)."""
         flat = draw.reshape(draw.shape[0], -1)  # one channel: compare per byte
         size = cv2.LUT(flat, self._color_size)
-        up = cv2.bitwise_and(size, cv2.compare(flat, 128, cv2.CMP_GE))
+        up = cv2.bitwise_and(size, cv2.compare(flat, 128, cv2.CMP_GE))  # type: ignore[call-overload]
         noisy = cv2.subtract(cv2.add(color.reshape(flat.shape), up), cv2.subtract(size, up))
         return np.asarray(noisy, np.uint8).reshape(color.shape)
 
