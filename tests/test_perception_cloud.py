@@ -3,13 +3,21 @@ the bit (the original pipeline used open3d; recordings and fixtures hold its clo
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from typing import Any
+
 import numpy as np
 import pytest
 
 from dough_framework.perception.cloud import crop, downsample, inliers, voxel_average
 from dough_framework.perception.params import PerceptionParams
 
-o3d = pytest.importorskip("open3d")
+
+@pytest.fixture(scope="module")
+def o3d() -> Any:
+    """open3d, the reference (the tests that need it skip without it)."""
+    return pytest.importorskip("open3d")
 
 
 def _sorted(points: np.ndarray) -> np.ndarray:
@@ -29,7 +37,7 @@ def _clouds(seed: int, count: int) -> list[np.ndarray]:
 
 
 @pytest.mark.parametrize("size", [0.004, 0.0015, 0.001])
-def test_voxel_average_is_open3d_voxel_down_sample(size: float) -> None:
+def test_voxel_average_is_open3d_voxel_down_sample(o3d: Any, size: float) -> None:
     for pts in _clouds(1, 25) + [np.random.default_rng(9).uniform(-1, 1, (3000, 3))]:
         theirs = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts)).voxel_down_sample(size)
         np.testing.assert_array_equal(
@@ -38,7 +46,9 @@ def test_voxel_average_is_open3d_voxel_down_sample(size: float) -> None:
 
 
 @pytest.mark.parametrize(("neighbors", "ratio"), [(20, 2.0), (5, 1.0), (30, 0.5)])
-def test_inliers_are_open3d_remove_statistical_outlier(neighbors: int, ratio: float) -> None:
+def test_inliers_are_open3d_remove_statistical_outlier(
+    o3d: Any, neighbors: int, ratio: float
+) -> None:
     for pts in _clouds(2, 25):
         cloud = voxel_average(pts, 0.004)
         if len(cloud) <= neighbors:
@@ -48,7 +58,7 @@ def test_inliers_are_open3d_remove_statistical_outlier(neighbors: int, ratio: fl
         np.testing.assert_array_equal(np.flatnonzero(inliers(cloud, neighbors, ratio)), kept)
 
 
-def test_duplicates_are_outliers_as_in_open3d() -> None:
+def test_duplicates_are_outliers_as_in_open3d(o3d: Any) -> None:
     """A point whose neighbours all sit on it has mean distance 0: open3d drops it."""
     rng = np.random.default_rng(3)
     cloud = np.vstack([np.repeat([[0.1, 0.0, 0.01]], 25, axis=0), rng.normal(size=(60, 3)) * 0.01])
@@ -59,7 +69,7 @@ def test_duplicates_are_outliers_as_in_open3d() -> None:
     assert not keep[:25].any()
 
 
-def test_downsample_is_the_open3d_pipeline_sorted() -> None:
+def test_downsample_is_the_open3d_pipeline_sorted(o3d: Any) -> None:
     params = PerceptionParams()
     for pts in _clouds(4, 20):
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
@@ -81,3 +91,10 @@ def test_crop_keeps_the_box_and_drops_nan() -> None:
     np.testing.assert_array_equal(crop(pts, params, min_z=-np.inf), pts[inside])
     high = inside & (pts[:, 2] >= params.plate_height_m)
     np.testing.assert_array_equal(crop(pts, params), pts[high])
+
+
+def test_perception_does_not_import_open3d() -> None:
+    """open3d costs ~0.7 s to import; a run's perception needs none of it."""
+    code = "import sys, dough_framework.perception.pipeline; print('open3d' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
