@@ -39,7 +39,8 @@ def test_version_imports_no_heavy_dependency() -> None:
 def test_loading_plugins_defers_the_viewer_and_the_plots() -> None:
     out, names = imports_of("plugins", "--json")
     assert '"rerun"' in out and '"report"' in out  # both observers are registered
-    assert not names & {"rerun", "matplotlib"}, sorted(names & {"rerun", "matplotlib"})
+    deferred = {"rerun", "matplotlib", "pyrealsense2"}  # imported when a run uses them
+    assert not names & deferred, sorted(names & deferred)
 
 
 def test_help_lists_every_subcommand_and_imports_no_heavy_dependency() -> None:

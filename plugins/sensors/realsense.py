@@ -35,14 +35,21 @@ from dough_framework.registry import Params
 from dough_framework.types import CameraIntrinsics, FloatArray, Frame
 from dough_framework.validation import bounded
 
-_IMPORT_ERROR = ""
-try:
-    import pyrealsense2 as rs
-except ImportError as exc:  # the optional extra is not installed
-    rs = None
-    _IMPORT_ERROR = str(exc)
-
 INSTALL_HINT = "sensor=realsense needs pyrealsense2: pip install 'dough-framework[realsense]'"
+#: pyrealsense2 once a camera opens (:func:`_load_sdk`): loading the plugins does not
+#: import it (0.03 s).
+rs: Any = None
+
+
+def _load_sdk() -> None:
+    """Import pyrealsense2 as :data:`rs`; without the optional extra, say how to add it."""
+    global rs
+    if rs is None:
+        try:
+            import pyrealsense2
+        except ImportError as exc:
+            raise HardwareError(f"{INSTALL_HINT} ({exc})") from None
+        rs = pyrealsense2
 
 
 @dataclass
@@ -310,8 +317,7 @@ def open_camera(
     """The camera of ``params``: ``device`` when given (e.g. an ``rs.software_device``),
     else the playback of ``bag_playback``, else the live camera (``serial`` or the
     only one)."""
-    if rs is None:
-        raise HardwareError(f"{INSTALL_HINT} ({_IMPORT_ERROR})")
+    _load_sdk()
     if params.bag_playback and params.bag_record:
         raise ConfigError("realsense: set bag_playback or bag_record, not both")
     if device is not None:
