@@ -52,7 +52,9 @@ def plot_run(records: list[IterationRecord], title: str, path: Path) -> None:
     ax_h.set_ylabel("max dough height (mm)")
     ax_h.set_xlabel("time (s)")
     ax_h.grid(alpha=0.3)
-    fig.tight_layout()
+    # What tight_layout gives for these labels (ticks of at most four characters), fixed:
+    # measuring the text for it took a third of the drawing.
+    fig.subplots_adjust(left=0.095, right=0.98, bottom=0.1, top=0.94, hspace=0.1)
     fig.savefig(path, metadata={"Software": None})
 
 
