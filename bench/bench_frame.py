@@ -4,11 +4,18 @@ Frames come from one simulated episode (640x480 colour + depth); each is then pu
 through the same Perception and Planner the kernel builds, once per start-point policy.
 Prints the median milliseconds per frame (wall, then CPU: the steadier number on a
 shared machine) and the split between the stages, one thread (OpenMP and OpenCV):
-``python bench/bench_frame.py [REPEATS]``.
+``python bench/bench_frame.py [--repeats N] [--baseline REV]``.
+
+``--baseline REV`` also loads REV's ``dough_framework.perception`` package into this
+process and runs its perception + evaluation and this tree's on the same frames, taking
+turns frame by frame: on a machine whose load changes from second to second the ratio
+of the two is steadier than that of two processes run minutes apart.
 """
 
 from __future__ import annotations
 
+import argparse
+import importlib
 import os
 import statistics
 import sys
@@ -21,7 +28,10 @@ from typing import Any
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+from against import baseline_tree  # noqa: E402
 
+import dough_framework  # noqa: E402
 from dough_framework import hookimpl  # noqa: E402
 from dough_framework.app import compose_config  # noqa: E402
 from dough_framework.context import RunContext  # noqa: E402
@@ -42,7 +52,56 @@ class _KeepFrames:
         self.frames.append(frame)
 
 
-def main(repeats: int = 3) -> None:
+def baseline_perception(rev: str, folder: Path, rig: Any, params: PerceptionParams) -> Any:
+    """REV's Perception for ``rig`` and ``params``: its perception package imported
+    under the usual names while this tree's is set aside, then put back."""
+    package = "dough_framework.perception"
+    ours = {k: m for k, m in sys.modules.items() if k == package or k.startswith(package + ".")}
+    for name in ours:
+        del sys.modules[name]
+    search = list(dough_framework.__path__)
+    dough_framework.__path__[:] = [str(baseline_tree(rev, folder) / "dough_framework")]
+    try:
+        pipeline = importlib.import_module(package + ".pipeline")
+        rig_module = importlib.import_module(package + ".rig")
+    finally:
+        for name in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
+            del sys.modules[name]
+        sys.modules.update(ours)
+        dough_framework.__path__[:] = search
+        dough_framework.perception = ours[package]  # type: ignore[attr-defined]
+    old_rig = object.__new__(getattr(rig_module, type(rig).__name__))
+    vars(old_rig).update(vars(rig))
+    return pipeline.Perception(old_rig, params)
+
+
+def against(
+    perception: Perception, baseline: Any, frames: list[Frame], target: Any, n: int
+) -> None:
+    """CPU time of perception + evaluation, this tree's and the baseline's in turns."""
+    cpu: dict[str, list[float]] = {"now": [], "baseline": []}
+    same = True
+    for k in range(n):
+        pair = [("now", perception), ("baseline", baseline)]
+        for frame in frames:
+            seen = {}
+            for label, p in pair if k % 2 == 0 else pair[::-1]:
+                t0 = time.process_time()
+                obs = p.observe(frame)
+                seen[label] = (obs.cloud, obs.outline, p.evaluate(obs, target))
+                cpu[label].append(time.process_time() - t0)
+            (c1, o1, m1), (c2, o2, m2) = seen.values()
+            same &= np.array_equal(c1, c2) and np.array_equal(o1, o2) and repr(m1) == repr(m2)
+    now, before = (1000 * statistics.median(cpu[k]) for k in ("now", "baseline"))
+    ratios = statistics.median(a / b for a, b in zip(cpu["now"], cpu["baseline"], strict=True))
+    print(
+        f"perceive + evaluate CPU, frame by frame in turns: {now:.2f} ms now, {before:.2f} ms "
+        f"baseline; per-frame ratio {ratios:.3f} (median of {len(cpu['now'])}); clouds, "
+        f"outlines and metrics {'identical' if same else 'DIFFERENT'}"
+    )
+
+
+def main(repeats: int = 3, baseline: str | None = None) -> None:
     warnings.simplefilter("ignore")
     cv2.setNumThreads(1)
     keep = _KeepFrames()
@@ -58,7 +117,11 @@ def main(repeats: int = 3) -> None:
         rig = pm.registry("rigs").create(config["rig"]["name"], ctx, config["rig"])
         target = result.target
         assert target is not None
-        perception = Perception(rig, PerceptionParams(**config["perception"]))
+        params = PerceptionParams(**config["perception"])
+        perception = Perception(rig, params)
+        if baseline is not None:
+            before = baseline_perception(baseline, Path(tmp) / "baseline", rig, params)
+            against(perception, before, keep.frames, target, max(repeats, 2))
         print(
             f"{len(keep.frames)} frames of {keep.frames[0].color.shape[1]}x"
             f"{keep.frames[0].color.shape[0]}, median of {repeats} passes, one thread"
@@ -94,4 +157,8 @@ def main(repeats: int = 3) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--baseline", help="an earlier revision to compare perception with")
+    args = parser.parse_args()
+    main(args.repeats, args.baseline)
