@@ -1,10 +1,12 @@
 """Median time per frame of the simulated RGB-D camera at 640 x 480, one core.
 
-Run: ``.venv/bin/python bench/bench_camera.py [--repeats N]``. The scene is the logs'
-start (a 28 mm radius, 18 mm high moulded cylinder with a rounded edge, lightly
+Run: ``.venv/bin/python bench/bench_camera.py [--repeats N] [--baseline REV]``. The
+scene is the logs' start (a 28 mm radius, 18 mm high moulded cylinder with a rounded edge, lightly
 wobbled) on a 0.26 m grid, the T4.0 outline and the pin at the ready pose; each case
 reports the median and the 90th percentile, then a profile of the default case says
 where the time goes (own time of the camera's functions and of the numpy/OpenCV calls).
+``--baseline REV`` first renders the default case with REV's camera and this tree's in
+turns in this process (CPU time; the frames compared bit for bit).
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ import argparse  # noqa: E402
 import cProfile  # noqa: E402
 import pstats  # noqa: E402
 import statistics  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
+from bench_frame import import_baseline  # noqa: E402
 
 from dough_framework.geometry import circle_polygon  # noqa: E402
 from dough_framework.robot.arm import MotionTiming, pin_pose, ready_pose  # noqa: E402
@@ -62,13 +67,42 @@ def time_frames(
     return wall, cpu
 
 
+def against(rev: str, scene: tuple[object, ...], repeats: int) -> None:
+    """CPU time of REV's camera and this tree's on the default case, in turns."""
+    with tempfile.TemporaryDirectory() as tmp:
+        modules = ["camera", "camera_params", "heightfield", "sensor_noise"]
+        old = import_baseline(rev, Path(tmp), "dough_framework.sim", modules)["camera"]
+    cams = {
+        "now": SimCamera(CameraParams(), np.random.default_rng(0)),
+        "baseline": old.SimCamera(old.CameraParams(), np.random.default_rng(0)),
+    }
+    cpu: dict[str, list[float]] = {k: [] for k in cams}
+    same = True
+    for k in range(repeats):
+        frames = {}
+        for label in list(cams) if k % 2 == 0 else list(cams)[::-1]:
+            t0 = time.process_time()
+            frames[label] = cams[label].render(*scene)
+            cpu[label].append((time.process_time() - t0) * 1e3)
+        same &= all(np.array_equal(a, b) for a, b in zip(*frames.values(), strict=True))
+    now, before = (statistics.median(cpu[k]) for k in cams)
+    print(
+        f"default case in turns with {rev}: CPU {now:.2f} ms now, {before:.2f} ms before "
+        f"({now / before:.3f}x), {repeats} frames each, {'bit-identical' if same else 'DIFFERENT'}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=100)
-    repeats = parser.parse_args().repeats
+    parser.add_argument("--baseline", help="an earlier revision to compare the camera with")
+    args = parser.parse_args()
+    repeats = args.repeats
     cv2.setNumThreads(1)
     outline = circle_polygon(CENTER, 0.0508)
     pin = pin_pose(ready_pose(MotionTiming()))
+    if args.baseline:
+        against(args.baseline, (start_blob(0.001), GREEN, outline, pin), repeats)
     cases = [
         ("default (noise, 1 mm grid, pin)", CameraParams(), start_blob(0.001), pin),
         ("no pin", CameraParams(), start_blob(0.001), None),

@@ -31,7 +31,6 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from against import baseline_tree  # noqa: E402
 
-import dough_framework  # noqa: E402
 from dough_framework import hookimpl  # noqa: E402
 from dough_framework.app import compose_config  # noqa: E402
 from dough_framework.context import RunContext  # noqa: E402
@@ -52,27 +51,36 @@ class _KeepFrames:
         self.frames.append(frame)
 
 
-def baseline_perception(rev: str, folder: Path, rig: Any, params: PerceptionParams) -> Any:
-    """REV's Perception for ``rig`` and ``params``: its perception package imported
-    under the usual names while this tree's is set aside, then put back."""
-    package = "dough_framework.perception"
-    ours = {k: m for k, m in sys.modules.items() if k == package or k.startswith(package + ".")}
-    for name in ours:
-        del sys.modules[name]
-    search = list(dough_framework.__path__)
-    dough_framework.__path__[:] = [str(baseline_tree(rev, folder) / "dough_framework")]
+def import_baseline(rev: str, folder: Path, package: str, modules: list[str]) -> dict[str, Any]:
+    """REV's ``package.module`` for each of ``modules``, imported into this process
+    under their usual names (what they import of each other is REV's too; everything
+    else this tree's), then this tree's put back; name -> REV's module."""
+    pkg = importlib.import_module(package)
+    names = [f"{package}.{m}" for m in modules]
+    ours = {n: sys.modules.pop(n) for n in names if n in sys.modules}
+    search = list(pkg.__path__)
+    pkg.__path__[:] = [str(baseline_tree(rev, folder).joinpath(*package.split(".")))]
     try:
-        pipeline = importlib.import_module(package + ".pipeline")
-        rig_module = importlib.import_module(package + ".rig")
+        return {m: importlib.import_module(n) for m, n in zip(modules, names, strict=True)}
     finally:
-        for name in [k for k in sys.modules if k == package or k.startswith(package + ".")]:
-            del sys.modules[name]
+        for n in names:
+            sys.modules.pop(n, None)
         sys.modules.update(ours)
-        dough_framework.__path__[:] = search
-        dough_framework.perception = ours[package]  # type: ignore[attr-defined]
-    old_rig = object.__new__(getattr(rig_module, type(rig).__name__))
+        pkg.__path__[:] = search
+        for n, module in ours.items():
+            setattr(pkg, n.rsplit(".", 1)[1], module)
+
+
+def baseline_perception(rev: str, folder: Path, rig: Any, params: PerceptionParams) -> Any:
+    """REV's Perception for ``rig`` and ``params`` (every module of the perception
+    package REV's)."""
+    loaded = [
+        n.rsplit(".", 1)[1] for n in sys.modules if n.startswith("dough_framework.perception.")
+    ]
+    old = import_baseline(rev, folder, "dough_framework.perception", sorted(loaded))
+    old_rig = object.__new__(getattr(old["rig"], type(rig).__name__))
     vars(old_rig).update(vars(rig))
-    return pipeline.Perception(old_rig, params)
+    return old["pipeline"].Perception(old_rig, params)
 
 
 def against(
