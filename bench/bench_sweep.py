@@ -1,13 +1,17 @@
 """Wall time of the paper's A-E grid on the local parallel launcher, and its scaling.
 
 Run: ``.venv/bin/python bench/bench_sweep.py [--experiments A C D E] [--workers 2]
-[--scaling C] [--out DIR] [-- extra overrides]``.
+[--scaling C] [--overhead N] [--out DIR] [-- extra overrides]``.
 
 The grid is ``dough run experiment=X`` for each experiment (a joblib sweep each; B is
 A without kinetic sand and needs no runs of its own: the report reuses A's), 132 runs
 of 300 s simulated. ``--scaling X`` then runs experiment X once per worker count of
-``--scaling-workers`` (default 1 2) and prints the speed-up. CPU load of other
-processes skews the numbers: the load average before and after is printed with them.
+``--scaling-workers`` (default 1 2) and prints the speed-up. ``--overhead N``
+measures what one more job adds to a sweep on one worker: a sweep of N ``max_rolls=0``
+seeds against one of a single seed (the up-front check, the job's composition, its
+plugin manager, one frame, the report and Hydra's job files), wall and CPU time. CPU
+load of other processes skews the numbers: the load average before and after is
+printed with them.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -63,6 +68,27 @@ def run_sweep(experiment: str, workers: int, out: Path, extra: list[str]) -> dic
     }
 
 
+def job_overhead(jobs: int, out: Path, extra: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds one more ``max_rolls=0`` job adds to a one-worker sweep."""
+
+    def sweep(n: int) -> tuple[float, float]:
+        cmd = [sys.executable, "-m", "dough_framework.cli", "run", "-m"]
+        cmd += [f"seed={','.join(str(k) for k in range(n))}", "max_rolls=0"]
+        cmd += [f"hydra.sweep.dir={out / f'overhead{n}'}", "hydra.launcher.n_jobs=1", *extra]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        if proc.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+        cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+        return wall, cpu
+
+    one, many = sweep(1), sweep(jobs)
+    return (many[0] - one[0]) / (jobs - 1), (many[1] - one[1]) / (jobs - 1)
+
+
 def _needs_plus() -> bool:
     """True until conf/config.yaml lists the experiment group in its defaults."""
     conf = Path(__file__).resolve().parents[1] / "conf" / "config.yaml"
@@ -76,6 +102,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--scaling", default="C", help="experiment for the 1..N scaling ('' none)")
     parser.add_argument("--scaling-workers", nargs="+", type=int, default=[1, 2])
+    parser.add_argument("--overhead", type=int, default=0, help="jobs for the per-job overhead")
     parser.add_argument("--out", type=Path, default=Path("outputs/bench_sweep"))
     parser.add_argument("extra", nargs="*", help="extra Hydra overrides for every run")
     args = parser.parse_args()
@@ -110,7 +137,20 @@ def main() -> int:
         base = scaling[min(scaling)]["wall_s"]
         for workers, r in sorted(scaling.items()):
             print(f"  speed-up with {workers} workers: {base / r['wall_s']:.2f}x")
-    summary = {"grid": results, "scaling": scaling, "load_after": os.getloadavg()}
+    overhead: dict[str, float] = {}
+    if args.overhead > 1:
+        wall, cpu = job_overhead(args.overhead, args.out / "overhead", args.extra)
+        overhead = {"jobs": args.overhead, "wall_s": wall, "cpu_s": cpu}
+        print(
+            f"per-job overhead ({args.overhead} max_rolls=0 jobs on 1 worker against 1): "
+            f"{wall:.2f} s wall, {cpu:.2f} s CPU; load after {os.getloadavg()[0]:.1f}"
+        )
+    summary = {
+        "grid": results,
+        "scaling": scaling,
+        "overhead": overhead,
+        "load_after": os.getloadavg(),
+    }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "bench_sweep.json").write_text(json.dumps(summary, indent=1) + "\n")
     return 0
