@@ -6,9 +6,9 @@
    with the recorder, and replays it through perception and planning (``dough replay
    --check``) pinned to one core: iterations per second of the replay loop, and of the
    reading of the file alone (everything; what a replay reads; the records only, as
-   ``dough report`` reads them). Target: >= 100 iterations/s.
+   ``dough report`` reads them). Target (issue 16): >= 200 iterations/s.
 2. Runs the same episode with and without the recorder: the recorder's share of the
-   episode time. Target: <= 10 %.
+   episode time. Target (issue 16): <= 5 %.
 3. Bytes per iteration of the recording.
 ``--small`` uses the fixtures' 320 x 240 camera instead of the D435i's 640 x 480.
 """
