@@ -34,16 +34,17 @@ def _serve_once(
     run-mode request for exactly ``config_name`` and ``overrides`` returns ``cfg``."""
     pending = [cfg]
 
-    def load_configuration(**kwargs: Any) -> DictConfig:
+    def load_configuration(*args: Any, **kwargs: Any) -> DictConfig:
         request = (kwargs.get("config_name"), list(kwargs.get("overrides", [])))
         if (
             pending
+            and not args
             and kwargs.get("run_mode") == RunMode.RUN
             and kwargs.get("validate_sweep_overrides", True)
             and request == (config_name, overrides)
         ):
             return pending.pop()
-        return load(**kwargs)
+        return load(*args, **kwargs)
 
     return load_configuration
 
