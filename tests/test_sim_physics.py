@@ -205,6 +205,42 @@ def test_a_forward_push_rides_over_what_a_side_push_moves(name: str) -> None:
     assert moved[True] > 3.0 * moved[False]
 
 
+def roll_out(back_flow: float, side: bool = False) -> tuple[HeightField, HeightField]:
+    """The moulded dough before and after one roll from its centre 40 mm along +x."""
+    material = dataclasses.replace(load_material("play_doh"), back_flow=back_flow, spread=0.0)
+    field = dough()
+    before = field.copy()
+    end = (CENTRE[0] + 0.04, CENTRE[1])
+    DoughPhysics(material).roll(field, CENTRE, end, 0.053, pin_along_motion=side)
+    return before, field
+
+
+def test_backward_flow_thickens_the_dough_behind_s_and_keeps_the_volume() -> None:
+    """The rolled strip pushes back: what leaves backward goes into the dough behind S
+    (in the pin's lane, beyond its footprint at S), not onto the bare plate (there only
+    the final relaxation's creep off the thickened edge, hundredths of a mm), and the
+    stroke puts that much less ahead."""
+    before, plain = roll_out(0.0)
+    _, pushed = roll_out(0.3)
+    xx, yy = before.xy()
+    lane = np.abs(yy - CENTRE[1]) < 0.5 * Pin().length
+    behind = lane & (xx < CENTRE[0] - 0.02)
+    gained = float((pushed.h - plain.h)[behind].sum())
+    assert gained > 0.05 * float(np.abs(plain.h - before.h).sum())
+    assert np.array_equal(plain.h[behind], before.h[behind])  # no back flow: untouched
+    bare = behind & (before.h == 0.0)
+    assert bare.any() and float(pushed.h[bare].max()) < 1e-4
+    assert abs(pushed.volume() / before.volume() - 1.0) < 1e-9
+    ahead = xx > CENTRE[0] + 0.02
+    assert float(pushed.h[ahead].sum()) < float(plain.h[ahead].sum())
+
+
+def test_backward_flow_leaves_a_push_along_the_axis_alone() -> None:
+    _, plain = roll_out(0.0, side=True)
+    _, pushed = roll_out(0.3, side=True)
+    assert np.array_equal(plain.h, pushed.h)
+
+
 def test_spring_back_returns_part_of_the_lost_thickness() -> None:
     base = dataclasses.replace(load_material("play_doh"), spring_back=0.0)
     springy = dataclasses.replace(base, spring_back=0.2)
@@ -376,6 +412,8 @@ def test_every_preset_loads_and_extends_the_base_schema() -> None:
 def test_bad_material_values_raise_config_errors() -> None:
     with pytest.raises(ConfigError, match="flow_stress_pa"):
         MaterialParams(flow_stress_pa=-1.0)
+    with pytest.raises(ConfigError, match="back_flow"):
+        MaterialParams(back_flow=1.0)
     with pytest.raises(ConfigError, match="no parameter"):
         MaterialParams.from_mapping({"name": "x", "viscosity": 3.0})
     with pytest.raises(ConfigError, match="unknown material"):

@@ -1,9 +1,9 @@
 # plasticine: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave.
-# The other fields are priors (docs/SIMULATOR.md); spread 0.27 is Play-Doh's fitted
-# value, not fitted for plasticine.
-# Fit error (mean curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.028, max height RMSE 2.16 mm.
+# Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave, back_flow, spread.
+# The other fields are priors (docs/SIMULATOR.md).
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5]):
+# IoU RMSE 0.030, max height RMSE 2.10 mm, height at S RMSE 2.11 mm;
+# spread RMSE: iou 0.0197, max_height_mm 1.95, height_at_s_mm 0.711.
 defaults:
   - base
   - _self_
@@ -26,17 +26,26 @@ spring_back: 0.05
 crack_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
-spread: 0.27
+spread: 0.36
+back_flow: 0.0
 fit:
   fitted:
   - flow_stress_pa
   - rolling_stress_factor
   - sink_slope
   - bow_wave
+  - back_flow
+  - spread
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 3
-  iou_rmse: 0.028
-  max_height_rmse_mm: 2.164
+    sim N = 6
+  iou_rmse: 0.0301
+  max_height_rmse_mm: 2.096
+  height_at_s_rmse_mm: 2.106
+  sd_rmse:
+    iou: 0.0197
+    max_height_mm: 1.9509
+    height_at_s_mm: 0.7113
+  objective: 6.239
   rolls_error: null
   final_iou_error: null
-  evaluations: 30
+  evaluations: 6

@@ -1,9 +1,9 @@
 # play_doh: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, sink_slope, bow_wave, spread.
+# Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow.
 # The other fields are priors (docs/SIMULATOR.md).
-# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5]):
-# IoU RMSE 0.028, max height RMSE 2.09 mm, height at S RMSE 2.68 mm;
-# spread RMSE: iou 0.0194, max_height_mm 0.935, height_at_s_mm 0.837.
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2]):
+# IoU RMSE 0.029, max height RMSE 2.08 mm, height at S RMSE 1.82 mm;
+# spread RMSE: iou 0.0238, max_height_mm 1.44, height_at_s_mm 0.775.
 defaults:
   - base
   - _self_
@@ -27,22 +27,24 @@ crack_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
 spread: 0.27
+back_flow: 0.11
 fit:
   fitted:
   - flow_stress_pa
   - sink_slope
   - bow_wave
   - spread
+  - back_flow
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 6
-  iou_rmse: 0.0282
-  max_height_rmse_mm: 2.093
-  height_at_s_rmse_mm: 2.678
+    sim N = 3
+  iou_rmse: 0.0286
+  max_height_rmse_mm: 2.077
+  height_at_s_rmse_mm: 1.821
   sd_rmse:
-    iou: 0.0194
-    max_height_mm: 0.9351
-    height_at_s_mm: 0.8368
-  objective: 5.948
+    iou: 0.0238
+    max_height_mm: 1.4404
+    height_at_s_mm: 0.7748
+  objective: 5.821
   rolls_error: null
   final_iou_error: null
-  evaluations: 7
+  evaluations: 6

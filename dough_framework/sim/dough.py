@@ -28,6 +28,11 @@ per sub-step:
    Material deposited inside the pin's volume (above its underside) at the press at S
    and the last sub-step is pushed on to the nearest cells with room (in between, the
    next sub-step displaces it anyway): the dough cannot occupy the pin.
+   While rolling, a ``back_flow`` fraction of each cell's removed volume leaves
+   backward instead (the exit side of a free-rolling pin extrudes against the
+   motion): per lane it pushes the rolled strip back, and after the sweep it
+   thickens the lane's dough behind S evenly (cells of at least 1 mm behind the
+   strip's rearmost touched cell; the window reaches 0.12 m behind S for it).
    Pushing along the axis (Side-Shrink), the leading end face meets the dough
    edge-on: the cells its rim sweeps push back horizontally (no part in the vertical
    balance), everything they lose goes ahead of the face (a cohesive dough's whole
@@ -63,6 +68,9 @@ from dough_framework.sim.relax import relax, settle
 from dough_framework.sim.sweep import PAD, nearest_free, spread_into, sweep
 from dough_framework.types import BoolArray, FloatArray
 
+#: How far behind S (m) the dough that a backward flow pushes may reach (the largest
+#: target, T4.5, is 0.114 m across).
+_BACK_REACH_M = 0.12
 #: Final relaxation: sweeps and tolerance (m) after each stroke.
 _FINAL_SWEEPS = 400
 _FINAL_TOL = 1e-6
@@ -135,10 +143,14 @@ class DoughPhysics:
         hx = pin.radius * abs(rx) + 0.5 * pin.length * abs(ax)
         hy = pin.radius * abs(ry) + 0.5 * pin.length * abs(ay)
         ny, nx = field.shape
-        c0 = max(int(math.floor((min(sx, end[0]) - hx - field.origin[0]) / cell)) - PAD, 0)
-        c1 = min(int(math.ceil((max(sx, end[0]) + hx - field.origin[0]) / cell)) + PAD + 1, nx)
-        r0 = max(int(math.floor((min(sy, end[1]) - hy - field.origin[1]) / cell)) - PAD, 0)
-        r1 = min(int(math.ceil((max(sy, end[1]) + hy - field.origin[1]) / cell)) + PAD + 1, ny)
+        # the window: the pin's path, and behind S the dough that the backward flow pushes
+        back = _BACK_REACH_M if mat.back_flow > 0.0 and not pin_along_motion else 0.0
+        xs_path = (sx - back * ux, sx, end[0])
+        ys_path = (sy - back * uy, sy, end[1])
+        c0 = max(int(math.floor((min(xs_path) - hx - field.origin[0]) / cell)) - PAD, 0)
+        c1 = min(int(math.ceil((max(xs_path) + hx - field.origin[0]) / cell)) + PAD + 1, nx)
+        r0 = max(int(math.floor((min(ys_path) - hy - field.origin[1]) / cell)) - PAD, 0)
+        r1 = min(int(math.ceil((max(ys_path) + hy - field.origin[1]) / cell)) + PAD + 1, ny)
         if c1 - c0 < 3 or r1 - r0 < 3:
             return RollPhysics(0.0, max(z_cmd0, 0.0), 0.0, 0.0)
         win = field.h[r0:r1, c0:c1]
@@ -191,6 +203,7 @@ class DoughPhysics:
                 math.tan(math.radians(mat.relax_angle_deg)),
                 mat.cohesion_m,
                 mat.granular,
+                mat.back_flow,
             ),
             (self.arm.stiffness_n_per_m, self.arm.force_cap_n),
         )

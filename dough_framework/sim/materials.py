@@ -97,6 +97,11 @@ class MaterialParams:
     #: every stress derived from it) and, drawn apart, of ``rate_exponent``; each run
     #: draws its own from the seed (:meth:`drawn`). 0: every run gets the preset.
     spread: float = 0.0
+    #: Fraction of the volume squeezed from under a rolling pin that leaves backward
+    #: (the exit side of a free-rolling pin extrudes against the rolling direction): it
+    #: pushes the rolled strip back and thickens the dough behind S, lane by lane
+    #: (:mod:`dough_framework.sim.dough`). 0: all of it goes ahead.
+    back_flow: float = 0.0
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
@@ -114,6 +119,7 @@ class MaterialParams:
             ("crack_thickness_m", self.crack_thickness_m >= 0, ">= 0"),
             ("stick_probability", 0 <= self.stick_probability <= 1, "in [0, 1]"),
             ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
+            ("back_flow", 0 <= self.back_flow < 1, "in [0, 1)"),
             ("spread", math.isfinite(self.spread) and self.spread >= 0, "finite and >= 0"),
         )
         for key, ok, rule in checks:

@@ -6,7 +6,8 @@ finds the pin-bottom height where arm and dough balance
 (:func:`~dough_framework.sim.press.balance_depths`), removes the penetration, puts the
 removed volume back (:func:`_deposit`: the lane's bow wave ahead of the contact line,
 the rest on the nearest free cell (:func:`nearest_free`), smeared by
-:func:`spread_into`) and every
+:func:`spread_into`; a rolling pin's backward flow, per lane, into the dough behind S
+after the sweep, :func:`_deposit_behind`) and every
 ``RELAX_EVERY`` sub-steps relaxes the moved material
 (:func:`~dough_framework.sim.relax.relax_sweeps`). Each sub-step is a few hundred
 microseconds of numpy calls in plain Python; compiled, the whole stroke costs about
@@ -35,6 +36,9 @@ MARGIN = 6
 RELAX_EVERY = 4
 #: Width (cells, odd) of the box over which each sub-step's deposits are smeared.
 SPREAD = 7
+#: Thickness (m) from which a cell behind the rolled strip counts as dough that the
+#: backward flow can thicken.
+DOUGH_M = 1e-3
 #: Tolerance (m) of the press balance.
 PRESS_TOL = 1e-5
 #: Passes that push deposits which ended up inside the pin's volume further out, and the
@@ -194,6 +198,48 @@ def _deposit(
 
 
 @njit(cache=True)
+def _deposit_behind(
+    win: FloatArray,
+    touched: BoolArray,
+    s_u0: FloatArray,
+    lanes: IntArray,
+    lane_back: FloatArray,
+) -> None:
+    """Put each lane's backward-extruded volume ``lane_back`` into the dough behind
+    the rolled strip: the strip shoves it back and the cohesive dough thickens evenly,
+    every untouched cell of the lane behind the strip's rearmost touched cell that
+    holds at least ``DOUGH_M`` (dough, not the bare plate or a smear) by the same
+    amount. A lane with no dough behind it keeps the volume on its rearmost touched
+    cell."""
+    ny, nx = win.shape
+    n_lanes = lane_back.size
+    rear = np.full(n_lanes, np.inf)
+    rear_i = np.full(n_lanes, -1, dtype=np.intp)
+    rear_j = np.full(n_lanes, -1, dtype=np.intp)
+    for i in range(ny):
+        for j in range(nx):
+            lane = lanes[i, j]
+            if touched[i, j] and s_u0[i, j] < rear[lane]:
+                rear[lane] = s_u0[i, j]
+                rear_i[lane], rear_j[lane] = i, j
+    behind = np.zeros((ny, nx), dtype=np.bool_)
+    count = np.zeros(n_lanes)
+    for i in range(ny):
+        for j in range(nx):
+            lane = lanes[i, j]
+            if not touched[i, j] and s_u0[i, j] < rear[lane] and win[i, j] >= DOUGH_M:
+                behind[i, j] = True
+                count[lane] += 1.0
+    for i in range(ny):
+        for j in range(nx):
+            if behind[i, j]:
+                win[i, j] += lane_back[lanes[i, j]] / count[lanes[i, j]]
+    for lane in range(n_lanes):
+        if lane_back[lane] > 0.0 and count[lane] == 0.0 and rear_i[lane] >= 0:
+            win[rear_i[lane], rear_j[lane]] += lane_back[lane]
+
+
+@njit(cache=True)
 def _exclude_pin(
     hc: FloatArray, gc: FloatArray, z: float, contact: BoolArray, keep_out: BoolArray
 ) -> None:
@@ -247,7 +293,7 @@ def sweep(
         float, float, float, float, float, float, float, float, float, float, float, float
     ],
     path: tuple[int, float, float, float],
-    material: tuple[float, float, float, float, float, float, bool],
+    material: tuple[float, float, float, float, float, float, bool, float],
     arm: tuple[float, float],
 ) -> tuple[float, float, float, float]:
     """Sweep the pin over ``win`` (modified in place; ``before`` is its copy at the start
@@ -262,20 +308,21 @@ def sweep(
     of travel (ur, ua) and the footprint's half extents in x and y (hx, hy). ``path``:
     sub-steps, their length, commanded pin-bottom height at S and at E. ``material``:
     flow stress, rolling stress factor, sink slope, bow wave, tan(relax angle),
-    cohesion, granular. ``arm``: stiffness, force cap.
+    cohesion, granular, backward flow. ``arm``: stiffness, force cap.
 
     Returns the press force and pin-bottom height at S, the largest force during the
     sweep and the displaced volume (m^3).
     """
     radius, half_length, end_radius, cell, x0, y0, ux, uy, ur, ua, hx, hy = geometry
     n_sub, step, z_cmd0, z_cmd1 = path
-    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion, granular = material
+    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion, granular, back_flow = material
     stiffness, cap = arm
     ny, nx = win.shape
     cell_area = cell * cell
     press_force = max_force = displaced = 0.0
     press_z = max(z_cmd0, 0.0)
     z_prev = 0.0
+    lane_back = np.zeros(n_lanes)  # volume extruded backward under the pin, per lane
     for k in range(n_sub + 1):
         t = step * k
         z_cmd = z_cmd0 + (z_cmd1 - z_cmd0) * k / n_sub
@@ -355,6 +402,9 @@ def sweep(
                         e[i, j] = hc[i, j]  # a cohesive column goes with its top
                     hc[i, j] -= e[i, j]
                     displaced += e[i, j] * cell_area
+                    if k > 0 and not along_motion and back_flow > 0.0:
+                        lane_back[lanes[wi + i, wj + j]] += back_flow * e[i, j]
+                        e[i, j] *= 1.0 - back_flow
                 s_u[i, j] = s_u0[wi + i, wj + j] - t
                 if k == 0:
                     continue
@@ -377,4 +427,6 @@ def sweep(
             still = cc if granular else cc | (hc == before[wi : wi + by, wj : wj + bx])
             relax_sweeps(hc, cell, tan, cohesion, still, 1, 0.0)
         touched[wi : wi + by, wj : wj + bx] |= cc
+    if lane_back.any():
+        _deposit_behind(win, touched, s_u0, lanes, lane_back)
     return press_force, press_z, max_force, displaced
