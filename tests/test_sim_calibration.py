@@ -8,10 +8,13 @@ from reference_data import EXP01
 
 from dough_framework.workflows.calibration import (
     IOU_SCALE,
+    LONG_RUNS_SCALE,
+    MEDIAN_ROLLS_SCALE,
     QUANTITIES,
     ROLLS_SCALE,
     Run,
     _mean_curves,
+    break_up,
     fit_error,
     real_curves,
 )
@@ -51,7 +54,15 @@ def test_identical_curves_score_zero_and_the_break_up_terms_count_for_early_stop
     err = fit_error(real, longer, use_rolls=True)
     assert err.rolls_error == pytest.approx(abs(3.5 - 3.0))
     assert err.final_iou_error == pytest.approx(abs(0.45 - 0.375))
-    extra = err.rolls_error / ROLLS_SCALE + err.final_iou_error / IOU_SCALE
+    # the break-up distribution, runs pooled: rolls 2, 4 (real) against 5, 2
+    assert err.median_rolls_error == pytest.approx(abs(3.5 - 3.0))
+    assert err.long_runs_error == pytest.approx(0.5)
+    extra = (
+        err.rolls_error / ROLLS_SCALE
+        + err.final_iou_error / IOU_SCALE
+        + err.median_rolls_error / MEDIAN_ROLLS_SCALE
+        + err.long_runs_error / LONG_RUNS_SCALE
+    )
     terms = sum((err.rmse[q] + err.sd_rmse[q]) / scale for q, scale in QUANTITIES.items())
     assert err.objective - extra == pytest.approx(terms)
     # weighted by the real runs per iteration: the tail that one run alone reached
@@ -77,6 +88,8 @@ def test_real_kinetic_sand_runs_stopped_after_2_to_16_rolls() -> None:
     assert real["centroid_2d"].rolls == pytest.approx(23 / 3)  # 2, 16 and 5 rolls
     assert max(c.runs.size - 1 for c in real.values()) == 16
     assert real["highest_point"].final_iou == pytest.approx(0.339, abs=0.001)
+    # 2, 16, 5 / 3, 4, 4 / 3, 3, 4 rolls: median 4, 2 of 9 lasting 5 or more
+    assert break_up(real) == pytest.approx((4.0, 2 / 9))
 
 
 def test_the_real_runs_spread_004_to_012_in_final_iou() -> None:

@@ -324,21 +324,71 @@ def test_settle_reaches_the_relaxed_state_in_far_fewer_sweeps_than_jacobi() -> N
     assert fast.h.min() >= 0.0
 
 
-def test_a_crack_spreads_the_torn_layer_over_the_rim_without_spikes() -> None:
-    """A thin moved layer around a thick core tears: its volume goes onto the core's rim,
-    spread out, and nothing is left where it tore."""
-    sand = load_material("kinetic_sand")
+def _core_and_ring(sand: MaterialParams) -> tuple[HeightField, FloatArray]:
+    """A thick core (twice the crack thickness, r < 10 mm) in a thin ring (half of it,
+    r < 25 mm)."""
     field = HeightField(np.zeros((80, 80)), 0.001, (CENTRE[0] - 0.04, CENTRE[1] - 0.04))
     xx, yy = field.xy()
     r = np.hypot(xx - CENTRE[0], yy - CENTRE[1])
-    field.h[:] = np.where(r < 0.01, 0.008, np.where(r < 0.025, 0.5 * sand.crack_thickness_m, 0.0))
+    crack = sand.crack_thickness_m
+    field.h[:] = np.where(r < 0.01, 2 * crack, np.where(r < 0.025, 0.5 * crack, 0.0))
+    return field, r
+
+
+def test_a_thin_layer_passed_over_again_tears_back_to_the_crack_edges_without_spikes() -> None:
+    """A thin layer the pin passes over tears: its volume goes onto the rim of the
+    untorn sand next to it, spread out, and nothing is left where it tore."""
+    sand = load_material("kinetic_sand")
+    field, r = _core_and_ring(sand)
     v0 = field.h.sum()
-    DoughPhysics(sand)._crack(field.h, r < 0.025)
+    torn = DoughPhysics(sand)._crack(field.h, field.h.copy(), r < 0.025)
     assert field.h.sum() == pytest.approx(v0, rel=1e-12)
-    assert np.all(field.h[r >= 0.01] == 0.0)
-    # about 100 torn cells per rim cell: piled onto the nearest thick cell one rim cell
+    assert np.all(field.h[r >= 0.01] == 0.0) and np.array_equal(torn, (r >= 0.01) & (r < 0.025))
+    # about 100 torn cells per rim cell: piled onto the nearest untorn cell one rim cell
     # would gain 100 layers; spread over the rim, 15
-    assert (field.h - 0.008).max() < 25 * 0.5 * sand.crack_thickness_m
+    assert (field.h - 2 * sand.crack_thickness_m).max() < 25 * 0.5 * sand.crack_thickness_m
+
+
+def test_sand_squeezed_out_of_a_thick_pile_or_freshly_spread_does_not_tear() -> None:
+    """Only a layer that was already thin tears: the pin thinning a thick pile to below
+    the crack thickness (it extrudes under pressure) and sand it spread onto the bare
+    plate leave the layer whole."""
+    sand = load_material("kinetic_sand")
+    field, r = _core_and_ring(sand)
+    before = np.where(r < 0.025, 3 * sand.crack_thickness_m, 0.0)  # the pass thinned it
+    after = field.h.copy()
+    torn = DoughPhysics(sand)._crack(field.h, before, r < 0.025)
+    assert not torn.any() and np.array_equal(field.h, after)
+    bare = np.zeros_like(before)  # the pass spread it onto the bare plate
+    torn = DoughPhysics(sand)._crack(field.h, bare, r < 0.025)
+    assert not torn.any() and np.array_equal(field.h, after)
+    untouched = DoughPhysics(sand)._crack(field.h, field.h.copy(), np.zeros(r.shape, bool))
+    assert not untouched.any() and np.array_equal(field.h, after)
+
+
+def test_a_thick_pile_survives_its_first_roll_and_a_rerolled_thin_strip_tears() -> None:
+    """The moulded sand rolled once stays one piece whatever its thin track (the real
+    sand never broke up on its first roll, 0 of 9 runs); rolled again along its thin
+    track it tears there (bare cells where sand was), and the volume is conserved."""
+    from scipy.ndimage import label
+
+    sand = dataclasses.replace(  # a soft roll that reaches the thin track, no sticking
+        load_material("kinetic_sand"),
+        stick_probability=0.0,
+        crack_thickness_m=0.006,
+        rolling_stress_factor=1.0,
+    )
+    physics = DoughPhysics(sand)
+    field = dough()
+    v0 = field.volume()
+    end = (CENTRE[0] + 0.05, CENTRE[1])
+    physics.roll(field, CENTRE, end, 0.06 - 0.2 * float(field.h.max()))
+    assert label(field.h > 0.0)[1] == 1
+    thin = (field.h > 0.0) & (field.h < sand.crack_thickness_m)
+    had = field.h > 0.0
+    physics.roll(field, (CENTRE[0] + 0.01, CENTRE[1]), end, 0.055)
+    assert np.any(had & thin & (field.h == 0.0))
+    assert field.volume() == pytest.approx(v0, rel=1e-9)
 
 
 # ------------------------------------------------------------------ sand
@@ -356,6 +406,32 @@ def test_kinetic_sand_breaks_into_pieces_under_repeated_rolls() -> None:
     pieces, n = label(field.h > 0.0005)
     sizes = np.bincount(pieces.ravel())[1:] * field.cell**2
     assert np.count_nonzero(sizes >= 1e-4) >= 2
+
+
+def test_a_clean_pin_takes_no_sand_and_a_coated_one_drops_a_cone_near_e() -> None:
+    """Kinetic sand clings to itself, not to clean steel: with sticking certain, the
+    clean pin's pass drops nothing (the same as a sand that never sticks); a coated
+    pin's pass drops a cone beyond E. Both conserve the volume."""
+    sure = dataclasses.replace(load_material("kinetic_sand"), stick_probability=1.0)
+    never = dataclasses.replace(sure, stick_probability=0.0)
+    end = (CENTRE[0] + 0.045, CENTRE[1])
+    runs = {}
+    for label, material, coated in (
+        ("clean", sure, False),
+        ("never", never, True),
+        ("coated", sure, True),
+    ):
+        field = dough()
+        v0 = field.volume()
+        DoughPhysics(material).roll(
+            field, CENTRE, end, 0.05, rng=np.random.default_rng(3), pin_coated=coated
+        )
+        assert field.volume() == pytest.approx(v0, rel=1e-9)
+        runs[label] = field.h
+    assert np.array_equal(runs["clean"], runs["never"])
+    xx, _ = dough().xy()
+    beyond = xx > end[0]
+    assert runs["coated"][beyond].sum() > runs["never"][beyond].sum()
 
 
 def test_a_sticky_material_needs_a_generator() -> None:

@@ -37,14 +37,34 @@ def test_same_seed_same_material_and_seeds_differ(name: str) -> None:
     assert runs[0] == runs[1]
     stresses = {m.flow_stress_pa for m in runs[1:]}
     assert len(stresses) == 3
-    for m in runs:  # only the stress and the rate exponent vary
+    for m in runs:  # only the stress, the rate exponent and the crack thickness vary
         assert (
             dataclasses.replace(
-                m, flow_stress_pa=preset.flow_stress_pa, rate_exponent=preset.rate_exponent
+                m,
+                flow_stress_pa=preset.flow_stress_pa,
+                rate_exponent=preset.rate_exponent,
+                crack_thickness_m=preset.crack_thickness_m,
             )
             == preset
         )
         assert 0.0 <= m.rate_exponent <= 1.0
+        assert (m.crack_thickness_m > 0.0) == (preset.crack_thickness_m > 0.0)
+
+
+def test_the_crack_thickness_varies_apart_and_leaves_the_other_draws_as_they_were() -> None:
+    """The sand's crack factor is drawn after the stress and the rate: the same seed
+    gives the same stress whether the material cracks or not, and the crack thickness
+    has the asked relative sigma, independent of the stress."""
+    sand = dataclasses.replace(load_material("kinetic_sand"), spread=0.3, rate_exponent=0.3)
+    whole = dataclasses.replace(sand, crack_thickness_m=0.0)
+    assert whole.drawn(_rng(3)).flow_stress_pa == sand.drawn(_rng(3)).flow_stress_pa
+    rng = _rng(7)
+    draws = [sand.drawn(rng) for _ in range(4000)]
+    crack = np.array([m.crack_thickness_m for m in draws]) / sand.crack_thickness_m
+    stress = np.array([m.flow_stress_pa for m in draws])
+    assert abs(crack.mean() - 1.0) < 3 * 0.3 / math.sqrt(len(crack))
+    assert crack.std() / crack.mean() == pytest.approx(0.3, rel=0.1)
+    assert abs(np.corrcoef(stress, crack)[0, 1]) < 0.1
 
 
 def test_the_drawn_stress_has_mean_one_and_the_asked_relative_sigma() -> None:

@@ -1,10 +1,12 @@
 # kinetic_sand: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, crack_thickness_m, stick_probability, stick_fraction, spread.
+# Fitted: flow_stress_pa, crack_thickness_m, stick_probability, stick_fraction, rolling_stress_factor
+# (issue 12: crack_thickness_m, stick_probability, rolling_stress_factor refitted; spread 0.15 set by hand).
 # The other fields are priors (docs/SIMULATOR.md).
-# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5]):
-# IoU RMSE 0.048, max height RMSE 2.14 mm, height at S RMSE 4.72 mm;
-# spread RMSE: iou 0.0491, max_height_mm 1.03, height_at_s_mm 1.13,
-# rolls before the stop off by 3.6, final IoU off by 0.056.
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]):
+# IoU RMSE 0.111, max height RMSE 1.95 mm, height at S RMSE 4.72 mm;
+# spread RMSE: iou 0.138, max_height_mm 0.677, height_at_s_mm 1.09,
+# rolls before the stop off by 1.9 (median by 1.0, share of runs >= 5 rolls by 0.09),
+# final IoU off by 0.107.
 defaults:
   - base
   - _self_
@@ -15,7 +17,7 @@ color_bgr:
 - 40.0
 - 68.0
 flow_stress_pa: 3336.2547059002163
-rolling_stress_factor: 1.0
+rolling_stress_factor: 8.0
 sink_slope: 0.5
 reference_speed_m_s: 0.02
 rate_exponent: 0.0
@@ -24,27 +26,29 @@ cohesion_m: 0.0005
 granular: true
 bow_wave: 0.6
 spring_back: 0.0
-crack_thickness_m: 0.00584635823096546
-stick_probability: 0.8400237812469934
+crack_thickness_m: 0.0005
+stick_probability: 0.466667
 stick_fraction: 0.3743410715686902
-spread: 0.09
+spread: 0.15
 fit:
   fitted:
   - flow_stress_pa
   - crack_thickness_m
   - stick_probability
   - stick_fraction
-  - spread
+  - rolling_stress_factor
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 6
-  iou_rmse: 0.0478
-  max_height_rmse_mm: 2.14
-  height_at_s_rmse_mm: 4.715
+    sim N = 10
+  iou_rmse: 0.1112
+  max_height_rmse_mm: 1.949
+  height_at_s_rmse_mm: 4.722
   sd_rmse:
-    iou: 0.0491
-    max_height_mm: 1.0308
-    height_at_s_mm: 1.1349
-  objective: 12.011
-  rolls_error: 3.56
-  final_iou_error: 0.0563
-  evaluations: 4
+    iou: 0.1385
+    max_height_mm: 0.6773
+    height_at_s_mm: 1.094
+  objective: 19.446
+  rolls_error: 1.92
+  median_rolls_error: 1.0
+  long_runs_error: 0.089
+  final_iou_error: 0.1071
+  evaluations: 12

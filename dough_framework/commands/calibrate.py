@@ -181,6 +181,8 @@ def _calibrate(
         sd_rmse={q: round(v, 4) for q, v in error.sd_rmse.items()},
         objective=round(error.objective, 3),
         rolls_error=round(error.rolls_error, 2) if use_rolls else None,
+        median_rolls_error=round(error.median_rolls_error, 2) if use_rolls else None,
+        long_runs_error=round(error.long_runs_error, 3) if use_rolls else None,
         final_iou_error=round(error.final_iou_error, 4) if use_rolls else None,
         evaluations=evaluations,
     )
@@ -213,8 +215,9 @@ def _calibrate(
         f"height at S RMSE {error.rmse['height_at_s_mm']:.2f} mm;\nspread RMSE: "
         + ", ".join(f"{q} {error.sd_rmse[q]:.3g}" for q in QUANTITIES)
         + (
-            f",\nrolls before the stop off by {error.rolls_error:.1f}, final IoU off by "
-            f"{error.final_iou_error:.3f}."
+            f",\nrolls before the stop off by {error.rolls_error:.1f} (median by "
+            f"{error.median_rolls_error:.1f}, share of runs >= 5 rolls by "
+            f"{error.long_runs_error:.2f}), final IoU off by {error.final_iou_error:.3f}."
             if use_rolls
             else "."
         )

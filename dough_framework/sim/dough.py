@@ -38,10 +38,12 @@ per sub-step:
    fails and avalanches, while a dough's untouched walls hold by its yield stress.
 
 After the sweep: elastic spring-back of the rolled strip (volume taken back from the
-cells that gained), then for crumbly materials tearing of moved layers thinner than
-``crack_thickness_m`` and material sticking to the pin (dropped near E), and a final
-relaxation of the moved material (the untouched moulded walls keep their shape; a
-granular material settles at once, :func:`~dough_framework.sim.relax.settle`). All
+cells that gained), then for crumbly materials tearing of layers that were already
+thinner than ``crack_thickness_m`` where the pin passed over them again (the cracks
+stay open through the settling) and material sticking to the pin once it is coated
+(after its first pass; dropped near E), and a final relaxation of the moved material
+(the untouched moulded walls keep their shape; a granular material settles at once,
+:func:`~dough_framework.sim.relax.settle`). All
 work happens in the bounding box of the pin's path. Every operation moves volume
 between cells, so the total is conserved to round-off. The sub-step loop is compiled
 (:mod:`dough_framework.sim.sweep`); this module sets up the stroke and does the rest.
@@ -117,12 +119,17 @@ class DoughPhysics:
         rng: np.random.Generator | None = None,
         z_ee_end: float | None = None,
         speed_m_s: float | None = None,
+        pin_coated: bool = True,
     ) -> RollPhysics:
         """Sweep the pin from ``start`` to ``end`` (base-frame xy) with the end effector
         commanded at ``z_ee`` (going linearly to ``z_ee_end`` at E when given); modifies
         ``field`` in place. ``rng`` draws the sticking events of sticky materials
         (required when ``stick_probability > 0``); ``speed_m_s`` is the roll speed
-        (default: the material's reference speed)."""
+        (default: the material's reference speed). ``pin_coated``: whether the
+        material already coats the pin; a sticky granular material (kinetic sand:
+        grains in a silicone binder) clings to itself, not to clean steel, so a clean
+        pin's pass only coats it and nothing sticks (the sim world passes False until
+        its first stroke that touched the material)."""
         cell, pin, mat = field.cell, self.pin, self.material
         z_cmd0 = z_ee - self.arm.contact_ee_z
         z_cmd1 = z_cmd0 if z_ee_end is None else z_ee_end - self.arm.contact_ee_z
@@ -198,12 +205,13 @@ class DoughPhysics:
             return RollPhysics(press_force, press_z, 0.0, 0.0)
         if mat.spring_back > 0.0:
             self._spring_back(win, before, touched)
+        torn = np.zeros(win.shape, dtype=bool)  # a crack stays open through the settling
         if mat.crack_thickness_m > 0.0:
-            self._crack(win, touched | (win != before))
+            torn = self._crack(win, before, touched)
         if mat.stick_probability > 0.0 and mat.stick_fraction > 0.0:
             if rng is None:
                 raise ConfigError("a sticky material needs rng to draw its sticking events")
-            if rng.random() < mat.stick_probability:
+            if rng.random() < mat.stick_probability and pin_coated:
                 self._stick(field, win, before, touched, end, (ax, ay), rng)
         moved = _dilate8(_dilate8(touched | (win != before)))
         (settle if mat.granular else relax)(
@@ -211,7 +219,7 @@ class DoughPhysics:
             cell,
             mat.relax_angle_deg,
             mat.cohesion_m,
-            frozen=~moved,
+            frozen=~moved | torn,
             max_sweeps=_FINAL_SWEEPS,
             tol=_FINAL_TOL,
         )
@@ -228,20 +236,24 @@ class DoughPhysics:
             win += lost - gained * (float(lost.sum()) / total)
             np.maximum(win, 0.0, out=win)
 
-    def _crack(self, win: FloatArray, moved: BoolArray) -> None:
-        """Where the pass left the material it moved thinner than the crack thickness,
-        the layer tears: it pulls back onto the rim of the nearest thick enough material
-        (spread over its ``_SPREAD`` x ``_SPREAD`` thick neighbours, not piled onto one
-        cell)."""
-        thick = win >= self.material.crack_thickness_m
-        torn = moved & (win > 0.0) & ~thick
-        if not torn.any() or not thick.any():
-            return
-        to_row, to_col = nearest_free(~thick)
+    def _crack(self, win: FloatArray, before: FloatArray, touched: BoolArray) -> BoolArray:
+        """Where the pin passed over a layer that was already thinner than the crack
+        thickness and left it so, the layer tears (sheared against the plate it cannot
+        flow away); sand the pass squeezed out of a thicker layer or spread onto the
+        bare plate holds. The torn layer pulls back to the crack's edges: onto the
+        nearest untorn sand, spread over its ``SPREAD`` x ``SPREAD`` untorn
+        neighbours (not piled onto one cell). Returns the torn cells (left bare)."""
+        crack = self.material.crack_thickness_m
+        torn = touched & (before > 0.0) & (before < crack) & (win > 0.0) & (win < crack)
+        edges = (win > 0.0) & ~torn
+        if not torn.any() or not edges.any():
+            return np.zeros(win.shape, dtype=bool)
+        to_row, to_col = nearest_free(~edges)
         add = np.zeros_like(win)
         np.add.at(add, (to_row[torn], to_col[torn]), win[torn])
         win[torn] = 0.0
-        spread_into(win, add, thick)
+        spread_into(win, add, edges)
+        return torn
 
     def _stick(
         self,

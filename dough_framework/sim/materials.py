@@ -33,7 +33,8 @@ class MaterialFit:
     errors (root mean square over every roll of every fitted run, of the mean curves
     and, ``sd_rmse``, of the run-to-run spread curves per quantity; for materials whose
     runs stop early also the mean absolute error of the rolls before the stop and of
-    the final IoU), the objective and the evaluations."""
+    the final IoU, and of the median rolls and the share of runs lasting 5 or more),
+    the objective and the evaluations."""
 
     fitted: list[str] = field(default_factory=list)
     data: str = ""
@@ -43,6 +44,8 @@ class MaterialFit:
     sd_rmse: dict[str, float] = field(default_factory=dict)
     objective: float | None = None
     rolls_error: float | None = None
+    median_rolls_error: float | None = None
+    long_runs_error: float | None = None
     final_iou_error: float | None = None
     evaluations: int = 0
 
@@ -86,16 +89,20 @@ class MaterialParams:
     bow_wave: float = 0.3
     #: Fraction of the thickness lost in a pass that springs back when the pin lifts.
     spring_back: float = 0.02
-    #: Material thinner than this (m) after a pass tears and pulls back (0 = never).
+    #: A layer already thinner than this (m) that the pin passes over again and leaves
+    #: thinner than it tears: it pulls back to the crack's edges (0 = never).
     crack_thickness_m: float = 0.0
-    #: Probability that some material sticks to the pin in a pass and drops elsewhere.
+    #: Probability that some material sticks to the pin in a pass and drops elsewhere
+    #: (from the pin's second pass on: the first one only coats the clean pin).
     stick_probability: float = 0.0
     #: Fraction of the volume displaced in a pass that sticks when it does.
     stick_fraction: float = 0.0
     #: Run-to-run variation of the material (one batch is stiffer or more rate-
     #: dependent than the next): the relative 1-sigma of ``flow_stress_pa`` (and so of
-    #: every stress derived from it) and, drawn apart, of ``rate_exponent``; each run
-    #: draws its own from the seed (:meth:`drawn`). 0: every run gets the preset.
+    #: every stress derived from it), drawn apart, of ``rate_exponent`` and, for a
+    #: material that cracks, of ``crack_thickness_m`` (a drier or looser sand cracks in
+    #: thicker layers); each run draws its own from the seed (:meth:`drawn`). 0: every
+    #: run gets the preset.
     spread: float = 0.0
     fit: MaterialFit = field(default_factory=MaterialFit)
 
@@ -125,17 +132,23 @@ class MaterialParams:
             raise ConfigError(f"material {self.name!r}: color_bgr needs 3 values (B, G, R)")
 
     def drawn(self, rng: np.random.Generator) -> MaterialParams:
-        """This run's material: ``flow_stress_pa`` and ``rate_exponent`` each times an
-        independent log-normal factor of mean 1 and relative 1-sigma ``spread`` (the
-        rate exponent capped at 1); the preset itself when ``spread`` is 0."""
+        """This run's material: ``flow_stress_pa``, ``rate_exponent`` and (when it is
+        not 0) ``crack_thickness_m`` each times an independent log-normal factor of
+        mean 1 and relative 1-sigma ``spread`` (the rate exponent capped at 1); the
+        preset itself when ``spread`` is 0. The crack factor is drawn after the other
+        two, so a material that never cracks draws exactly what it drew without it."""
         if self.spread == 0.0:
             return self
         sigma = math.sqrt(math.log1p(self.spread**2))
         stress, rate = np.exp(sigma * rng.standard_normal(2) - sigma**2 / 2).tolist()
+        crack = self.crack_thickness_m
+        if crack > 0.0:
+            crack *= math.exp(sigma * rng.standard_normal() - sigma**2 / 2)
         return dataclasses.replace(
             self,
             flow_stress_pa=self.flow_stress_pa * stress,
             rate_exponent=min(self.rate_exponent * rate, 1.0),
+            crack_thickness_m=crack,
         )
 
     @classmethod

@@ -20,8 +20,12 @@ difference is weighted by the number of real runs that reached it (one long run 
 does not dominate the tail), and J also counts the break-up:
 
     + |mean rolls - real| / 4 + |mean final IoU - real| / 0.03
+    + |median rolls - real| / 1 + |share of runs lasting >= 5 rolls - real| / 0.2
 
-(start methods averaged). A bounded Nelder-Mead search over 3-4 fields per material
+(the first two averaged over the start methods; the distribution terms pooled over
+all runs of all start methods, scaled by issue 12's bounds: the mean of 9 real runs is
+dominated by the one that lasted 16 rolls, the median and the share of long runs are
+not). A bounded Nelder-Mead search over 3-4 fields per material
 (:data:`FIT_FIELDS`) minimises J; ``spread`` (the material's run-to-run variation) is
 fitted on its own with the other fields fixed, over more seeds (:data:`SPREAD_FIELDS`).
 """
@@ -51,7 +55,7 @@ START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
 FIT_FIELDS: dict[str, tuple[str, ...]] = {
     "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave"),
     "plasticine": ("flow_stress_pa", "rolling_stress_factor", "sink_slope", "bow_wave"),
-    "kinetic_sand": ("flow_stress_pa", "crack_thickness_m", "stick_probability", "stick_fraction"),
+    "kinetic_sand": ("crack_thickness_m", "stick_probability", "rolling_stress_factor"),
 }
 BOUNDS: dict[str, tuple[float, float]] = {
     "flow_stress_pa": (0.5e3, 100.0e3),
@@ -59,7 +63,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "sink_slope": (0.02, 0.6),
     "bow_wave": (0.1, 0.8),
     "spring_back": (0.0, 0.2),
-    "crack_thickness_m": (0.0005, 0.006),
+    "crack_thickness_m": (0.0005, 0.02),
     "stick_probability": (0.0, 1.0),
     "stick_fraction": (0.02, 0.5),
     "spread": (0.0, 0.6),
@@ -71,6 +75,11 @@ SPREAD_FIELDS: tuple[str, ...] = ("spread",)
 IOU_SCALE = 0.03
 HEIGHT_SCALE_MM = 1.5
 ROLLS_SCALE = 4.0
+#: The break-up distribution (runs of all start methods pooled): the scale of the median
+#: rolls before the stop, the length of a long run and the scale of the share of them.
+MEDIAN_ROLLS_SCALE = 1.0
+LONG_RUN_ROLLS = 5
+LONG_RUNS_SCALE = 0.2
 #: The trajectories compared, and the scale of each one's terms.
 QUANTITIES: dict[str, float] = {
     "iou": IOU_SCALE,
@@ -94,12 +103,14 @@ class Curves:
     """Per iteration, over the runs that reached it: the mean (``mean[q]``) and the
     sample standard deviation (``sd[q]``, NaN below 2 runs) of every quantity of
     :data:`QUANTITIES`; the number of runs that reached each iteration; the mean
-    number of rolls; the mean and the population std of the final IoU."""
+    number of rolls (and each run's, ``rolls_each``); the mean and the population std
+    of the final IoU."""
 
     mean: dict[str, FloatArray]
     sd: dict[str, FloatArray]
     runs: FloatArray
     rolls: float
+    rolls_each: tuple[int, ...]
     final_iou: float
     final_iou_std: float
 
@@ -117,12 +128,15 @@ class FitError:
     """How far the simulated curves lie from the real ones: RMSE of the mean curves
     and of the spread curves per quantity (``rmse[q]``, ``sd_rmse[q]``), and for runs
     that stop early ``rolls_error`` and ``final_iou_error`` (mean absolute differences
-    over the start methods)."""
+    over the start methods) and, all runs pooled, ``median_rolls_error`` and
+    ``long_runs_error`` (the share of runs lasting ``LONG_RUN_ROLLS`` or more)."""
 
     rmse: dict[str, float]
     sd_rmse: dict[str, float]
     rolls_error: float
     final_iou_error: float
+    median_rolls_error: float
+    long_runs_error: float
     objective: float
 
     @property
@@ -157,8 +171,10 @@ def _mean_curves(series: Sequence[Run]) -> Curves:
             sd[q] = np.sqrt(np.sum(centred**2, axis=0) / np.where(count > 1, count - 1, np.nan))
     finals = np.array([run.iou[-1] for run in series])
     runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
-    rolls = float(np.mean([len(run.iou) - 1 for run in series]))
-    return Curves(mean, sd, runs, rolls, float(finals.mean()), float(finals.std()))
+    each = tuple(len(run.iou) - 1 for run in series)
+    return Curves(
+        mean, sd, runs, float(np.mean(each)), each, float(finals.mean()), float(finals.std())
+    )
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
@@ -180,6 +196,13 @@ def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
     if not out:
         raise ConfigError(f"no exp01 logs of material {material!r} in {logs_dir}")
     return out
+
+
+def break_up(curves: dict[str, Curves]) -> tuple[float, float]:
+    """The median rolls before the stop and the share of runs lasting at least
+    :data:`LONG_RUN_ROLLS`, over the runs of every start method."""
+    rolls = np.concatenate([c.rolls_each for c in curves.values()])
+    return float(np.median(rolls)), float(np.mean(rolls >= LONG_RUN_ROLLS))
 
 
 def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) -> FitError:
@@ -204,17 +227,21 @@ def fit_error(real: dict[str, Curves], sim: dict[str, Curves], use_rolls: bool) 
     sd_rmse = {q: _rms(d_sd[q], weights) for q in QUANTITIES}
     rolls_err = float(np.mean(np.abs(d_rolls)))
     final_err = float(np.mean(np.abs(d_final)))
+    (r_median, r_long), (s_median, s_long) = break_up(real), break_up({k: sim[k] for k in real})
+    median_err, long_err = abs(s_median - r_median), abs(s_long - r_long)
     objective = sum((rmse[q] + sd_rmse[q]) / scale for q, scale in QUANTITIES.items())
     if use_rolls:
         objective += rolls_err / ROLLS_SCALE + final_err / IOU_SCALE
-    return FitError(rmse, sd_rmse, rolls_err, final_err, objective)
+        objective += median_err / MEDIAN_ROLLS_SCALE + long_err / LONG_RUNS_SCALE
+    return FitError(rmse, sd_rmse, rolls_err, final_err, median_err, long_err, objective)
 
 
 def describe(err: FitError) -> str:
     """The fit error in one line (mean RMSE / spread RMSE per quantity)."""
     parts = [f"{q} {err.rmse[q]:.3g}/{err.sd_rmse[q]:.3g}" for q in QUANTITIES]
     return (
-        f"rmse mean/sd: {', '.join(parts)}; rolls off by {err.rolls_error:.1f}, "
+        f"rmse mean/sd: {', '.join(parts)}; rolls off by {err.rolls_error:.1f} (median "
+        f"{err.median_rolls_error:.1f}, share >= {LONG_RUN_ROLLS} {err.long_runs_error:.2f}), "
         f"final IoU off by {err.final_iou_error:.3f}; J {err.objective:.3f}"
     )
 
