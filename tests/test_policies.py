@@ -197,7 +197,7 @@ def test_centroid_3d_column_weighting_is_the_solid_centre(ctx: RunContext) -> No
     c = CENTER + [-0.01, 0.003]
     obs = dome(c, 0.03, 0.03, 0.018)
     target = circle_target()
-    column = make(ctx, "start_points", "centroid_3d")(obs, target)
+    column = make(ctx, "start_points", "centroid_3d", weighting="column")(obs, target)
     point = make(ctx, "start_points", "centroid_3d", weighting="point")(obs, target)
     for s in (column, point):
         assert s.point[:2] == pytest.approx(tuple(c), abs=1e-9)
@@ -213,8 +213,8 @@ def test_centroid_3d_columns_ignore_side_wall_points(ctx: RunContext) -> None:
     wall[:, 2] *= 0.5  # extra points below the surface in the same columns
     walled = with_cloud(obs.outline, np.vstack([obs.cloud, wall]))
     target = circle_target()
-    base = make(ctx, "start_points", "centroid_3d")(obs, target)
-    column = make(ctx, "start_points", "centroid_3d")(walled, target)
+    base = make(ctx, "start_points", "centroid_3d", weighting="column")(obs, target)
+    column = make(ctx, "start_points", "centroid_3d", weighting="column")(walled, target)
     point = make(ctx, "start_points", "centroid_3d", weighting="point")(walled, target)
     assert column.point == pytest.approx(base.point, abs=1e-9)
     assert point.point[0] > CENTER[0] + 0.002  # the plain mean is dragged east
@@ -225,7 +225,9 @@ def test_centroid_3d_follows_the_thick_side(ctx: RunContext) -> None:
     ramp = obs.cloud.copy()
     ramp[:, 2] = 0.002 + 0.3 * (ramp[:, 0] - ramp[:, 0].min())  # thicker toward +x
     target = circle_target()
-    column = make(ctx, "start_points", "centroid_3d")(with_cloud(obs.outline, ramp), target)
+    column = make(ctx, "start_points", "centroid_3d", weighting="column")(
+        with_cloud(obs.outline, ramp), target
+    )
     point = make(ctx, "start_points", "centroid_3d", weighting="point")(
         with_cloud(obs.outline, ramp), target
     )
@@ -461,7 +463,7 @@ def test_start_and_end_points_on_real_clouds(ctx: RunContext, name: str) -> None
     assert raw.point[2] == z.max()
     robust = make(ctx, "start_points", "highest_point")(obs, target)
     assert np.percentile(z, 90) <= robust.point[2] <= z.max()
-    c3 = make(ctx, "start_points", "centroid_3d")(obs, target)
+    c3 = make(ctx, "start_points", "centroid_3d", weighting="column")(obs, target)
     assert points_in_polygon(np.asarray(c3.point[:2]), obs.outline)[0]
     assert 0.0 < c3.point[2] < z.max()
     d = make(ctx, "start_points", "dcd")(obs, target)

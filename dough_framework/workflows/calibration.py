@@ -256,12 +256,6 @@ def describe(err: FitError) -> str:
 # ---------------------------------------------------------------------- simulation
 #: The exp01 condition of a start method (what the real logs of experiments A/B ran).
 EXP01 = ("end_point=target", "shrink=disabled", "target=t4_0")
-#: Where the original rig's policies differ from the defaults, per start method: its
-#: Centroid-3D took the plain mean of the cloud, so S_z lies near the surface (the exp01
-#: logs' height at S before the first roll: 15.5-16.5 mm on a 19-20 mm dough; the
-#: default column-weighted centre of mass gives 8 mm there, the plain mean 12.4 mm).
-#: S_z sets the commanded pin height, so the fit runs the original's rule.
-ORIGINAL_POLICY: dict[str, tuple[str, ...]] = {"centroid_3d": ("start_point.weighting=point",)}
 
 #: Conditions of the paper outside exp01, for validation (Play-Doh, Highest-Point):
 #: experiment E (target sizes: smaller targets gain IoU faster; best run above 0.90)
@@ -331,11 +325,8 @@ class Simulator:
         self._pool = ProcessPoolExecutor(jobs) if jobs > 1 else None
 
     def curves(self, material: MaterialParams, starts: Sequence[str]) -> dict[str, Curves]:
-        """The exp01 condition of every start method (with the original's policy)."""
-        return self.conditions(
-            material,
-            {s: (f"start_point={s}", *ORIGINAL_POLICY.get(s, ()), *EXP01) for s in starts},
-        )
+        """The exp01 condition of every start method."""
+        return self.conditions(material, {s: (f"start_point={s}", *EXP01) for s in starts})
 
     def conditions(
         self, material: MaterialParams, conditions: dict[str, tuple[str, ...]]

@@ -21,18 +21,20 @@ WEIGHTINGS = ("column", "point")
 class Centroid3DParams(Params):
     """How the cloud stands for the solid.
 
-    ``weighting="column"`` (default): the cloud is the top surface seen from above, so
-    it is binned into xy cells of ``cell_m``; each cell is a column of material from the
-    plate (z = 0) to its highest point h, weighted by its volume h * cell^2. The centre is
+    ``weighting="point"`` (default, the original rig's rule and the one the presets were
+    fitted with): the plain mean of the points, which under-counts thick regions (one
+    surface point per column) and puts z on the surface. ``weighting="column"``, the
+    solid's centre of mass: the cloud is the top surface seen from above, so it is
+    binned into xy cells of ``cell_m``; each cell is a column of material from the plate
+    (z = 0) to its highest point h, weighted by its volume h * cell^2. The centre is
     ``(sum h x, sum h y) / sum h`` and ``z = sum h^2 / (2 sum h)`` (each column's own
-    centre of mass is at h/2). ``weighting="point"``: the plain mean of the points, which
-    under-counts thick regions (one surface point per column) and puts z on the surface.
-    ``cell_m`` only has to exceed the xy jitter of points stacked in one column (voxel
-    clouds); 3 mm is twice the reference clouds' 1.5 mm point spacing.
+    centre of mass is at h/2). ``cell_m`` only has to exceed the xy jitter of points
+    stacked in one column (voxel clouds); 3 mm is twice the reference clouds' 1.5 mm
+    point spacing.
     """
 
     name: str = "centroid_3d"
-    weighting: str = "column"
+    weighting: str = "point"
     cell_m: float = bounded(0.003, ge=1e-4)
 
 
