@@ -26,7 +26,12 @@ def start_run(folder: Path) -> subprocess.Popen[bytes]:
     # far more rolls than the test waits for, so that the signal always lands mid-run
     long = ["max_rolls=1000", "t_max=100000.0"]
     overrides = ["observers=[recorder]", *long, f"hydra.run.dir={folder}", *SMALL]
-    code = f"from dough_framework.app import main; main({overrides!r})"
+    # a shell starts background jobs with SIGINT ignored, and Python keeps it so: give the
+    # run the terminal's default, so that the test also holds under `cmd &` or nohup
+    code = (
+        "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        f"from dough_framework.app import main; main({overrides!r})"
+    )
     return subprocess.Popen([sys.executable, "-W", "ignore", "-c", code])
 
 
