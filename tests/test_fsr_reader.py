@@ -13,12 +13,13 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from dough_framework.plugins.sensors.tactile_fsr import FsrReader, split_checksum
+from dough_framework.plugins.sensors.tactile_fsr import FsrReader, TactileCamera, split_checksum
 from fake_fsr_board import FakeBoard, line
 
+from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.hardware.fsr import Divider, adc_to_newtons, full_scale_newtons
-from dough_framework.plugin_manager import build_plugin_manager
+from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 
 DIVIDER = Divider(r_ref_ohm=3000.0, v_cc=5.0)
 
@@ -213,16 +214,25 @@ def test_a_missing_port_names_the_port_and_the_dialout_group() -> None:
         FsrReader("/dev/ttyNOPE0", DIVIDER, ready_timeout_s=0.1)
 
 
-def test_sensor_tactile_fsr_puts_the_force_on_the_camera_frames(
-    board: FakeBoard, tmp_path: Path
-) -> None:
+def streaming_sensor(
+    board: FakeBoard, tmp_path: Path, adc: int
+) -> tuple[DoughPluginManager, RunContext, TactileCamera]:
+    """A plugin manager, its run context and a ``tactile_fsr`` sensor (on the sim camera)
+    reading ``board`` while it streams ``adc``."""
     pm = build_plugin_manager()
     ctx = pm.context({}, 0, tmp_path)
-    board.adc = 700
+    board.adc = adc
     board.streaming = True
     sensor = pm.registry("sensors").create(
         "tactile_fsr", ctx, {"port": board.path, "camera": "sim", "ready_timeout_s": 2.0}
     )
+    return pm, ctx, sensor
+
+
+def test_sensor_tactile_fsr_puts_the_force_on_the_camera_frames(
+    board: FakeBoard, tmp_path: Path
+) -> None:
+    pm, ctx, sensor = streaming_sensor(board, tmp_path, adc=700)
     try:
         wait_for(lambda: sensor.reader.stats.readings >= 3)
         frame = sensor.capture()
@@ -246,13 +256,7 @@ def test_a_saturated_reading_reaches_the_recording_flagged(
     from dough_framework.recording.reader import read_recording
     from dough_framework.recording.writer import RecordingWriter
 
-    pm = build_plugin_manager()
-    ctx = pm.context({}, 0, tmp_path)
-    board.adc = 1023
-    board.streaming = True
-    sensor = pm.registry("sensors").create(
-        "tactile_fsr", ctx, {"port": board.path, "camera": "sim", "ready_timeout_s": 2.0}
-    )
+    _, _, sensor = streaming_sensor(board, tmp_path, adc=1023)
     try:
         wait_for(lambda: sensor.reader.stats.readings >= 3)
         frame = sensor.capture()
