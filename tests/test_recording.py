@@ -11,6 +11,7 @@ import textwrap
 import warnings
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -193,6 +194,35 @@ def test_sigkill_mid_run_leaves_completed_iterations(tmp_path: Path) -> None:
     assert all(r.roll is not None and r.roll.ok for r in rec.records)
     assert not rec.complete and rec.stop_reason is None
     assert list(read_log(tmp_path / "log.csv").iteration) == [0, 1, 2]
+
+
+def test_failed_write_on_the_worker_stops_the_run_with_a_clear_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A write that fails on the recorder's worker thread (here the depth of frame 2,
+    after its colour was added) is raised in the loop at that iteration's end as a
+    RecordingError naming the file; nothing after it reaches the file or the log, which
+    both keep iterations 0 and 1."""
+    from dough_framework.recording import foxglove as fx
+
+    depth_image, calls = fx.depth_image, [0]
+
+    def failing_depth(*args: Any) -> Any:
+        calls[0] += 1
+        if calls[0] == 3:
+            raise OSError(28, "No space left on device")
+        return depth_image(*args)
+
+    monkeypatch.setattr(fx, "depth_image", failing_depth)
+    ctx = context(tmp_path)
+    recorder = Recorder(RecorderParams(name="recorder"), ctx)
+    with pytest.raises(RecordingError, match=r"recording\.mcap: writing failed .*No space"):
+        drive(recorder, ctx, 5)
+    recorder.dough_run_end(ctx=ctx, records=[], stop_reason="x")  # reported once: no raise
+    with pytest.warns(RecordingWarning, match="truncated"):
+        rec = read_recording(tmp_path / "recording.mcap")
+    assert [r.iteration for r in rec.records] == [0, 1] and len(rec.frames) == 2
+    assert list(read_log(tmp_path / "log.csv").iteration) == [0, 1]
 
 
 # ---------------------------------------------------------------- bad input

@@ -202,6 +202,13 @@ class RecordingWriter:
         if self._fsync:
             os.fsync(self._stream.fileno())
 
+    def abandon(self) -> None:
+        """Close the file as it is, without the chunk in progress, the end message and
+        the summary (after a failed write; it reads back like a killed run's file)."""
+        if not self.closed:
+            self.closed = True
+            self._stream.close()
+
     def close(self, stop_reason: str, iterations: int) -> None:
         """Write the end message and the MCAP summary; the file is complete."""
         if self.closed:

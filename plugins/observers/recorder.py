@@ -8,6 +8,8 @@ complete record) the hook writes the records and the roll, waits until the itera
 is in the file, and only then adds its row to ``<output_dir>/<csv>``, the original rig's
 per-run log (dough_framework/recording/csv_log.py): a killed run leaves every completed
 iteration readable, and the log never holds an iteration that the recording lacks.
+A write that fails on the worker stops every later one (no chunk is written after a
+broken frame) and is raised in the loop as a :class:`RecordingError` naming the file.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.errors import ConfigError
+from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.recording.csv_log import LogWriter, log_params
 from dough_framework.recording.writer import RecordingWriter
 from dough_framework.registry import Params, Register
@@ -56,6 +58,8 @@ class Recorder:
         self.writer.write_run(ctx.seed, ctx.config, list(ctx.plugin_versions))
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="dough-recorder")
         self._pending: list[Future[None]] = []
+        self._failed: BaseException | None = None  # the worker's first error
+        self._reported = False
         self._csv_path = ctx.output_dir / params.csv if params.csv else None
         self._log: LogWriter | None = None
         self._config = ctx.config
@@ -63,13 +67,31 @@ class Recorder:
         self._stamp = 0.0
 
     def _later(self, write: Callable[..., None], *args: Any) -> None:
-        self._pending.append(self._worker.submit(write, *args))
+        self._pending.append(self._worker.submit(self._guarded, write, *args))
+
+    def _guarded(self, write: Callable[..., None], *args: Any) -> None:
+        """On the worker: ``write(*args)`` unless an earlier write failed."""
+        if self._failed is not None:
+            return
+        try:
+            write(*args)
+        except BaseException as exc:
+            self._failed = exc
+            raise
 
     def _wait(self) -> None:
-        """Until everything handed to the worker is in the file (re-raises its errors)."""
+        """Until everything handed to the worker is in the file; a failed write
+        becomes a :class:`RecordingError`."""
         pending, self._pending = self._pending, []
         for future in pending:
-            future.result()
+            future.exception()  # wait for each, in order
+        if self._failed is not None and not self._reported:
+            self._reported = True
+            exc = self._failed
+            raise RecordingError(
+                f"recording {self.writer.path}: writing failed ({type(exc).__name__}: {exc}); "
+                "the file holds the iterations before it"
+            ) from exc
 
     def _open_log(self, target: Target | None) -> None:
         if self._csv_path is not None and self._log is None:
@@ -112,8 +134,11 @@ class Recorder:
         try:
             self._wait()
         finally:
-            self.writer.close(stop_reason, len(records))
             self._worker.shutdown()
+            if self._failed is None:
+                self.writer.close(stop_reason, len(records))
+            else:  # left as a killed run's file: what follows the failure is not written
+                self.writer.abandon()
             if self._log is not None:
                 self._log.close()
 
