@@ -7,8 +7,9 @@
    --check``) pinned to one core: iterations per second of the replay loop, and of the
    reading of the file alone (everything; what a replay reads; the records only, as
    ``dough report`` reads them). Target (issue 16): >= 200 iterations/s.
-2. Runs the same episode with and without the recorder: the recorder's share of the
-   episode time. Target (issue 16): <= 5 %.
+2. Runs the same episode with and without the recorder, in turns: the recorder's share
+   of the episode time (medians, and the median ratio within each pair). Target (issue
+   16): <= 5 % wall.
 3. Bytes per iteration of the recording.
 ``--small`` uses the fixtures' 320 x 240 camera instead of the D435i's 640 x 480.
 """
@@ -129,9 +130,10 @@ def main() -> None:
         f"episode, no recorder     {wall['off']:7.2f} s wall ({wall['off'] / n * 1e3:5.1f} ms/it)"
     )
     print(f"episode, recorder        {wall['on']:7.2f} s wall: {pct(wall['on'], wall['off'])}")
+    print(f"  pair by pair           {pct(*paired(ep['wall']))} wall (median of the ratios)")
     print(
         f"  CPU (all threads)      {cpu['on']:7.2f} s vs {cpu['off']:.2f} s: "
-        f"{pct(cpu['on'], cpu['off'])}"
+        f"{pct(cpu['on'], cpu['off'])}; pair by pair {pct(*paired(ep['cpu']))}"
     )
     print(
         f"  loop in recorder hooks {hooks:7.2f} s: {100 * hooks / wall['on']:.1f} % of the episode"
@@ -148,6 +150,14 @@ def main() -> None:
         f"{rp['diverged']} divergences"
     )
     print(f"recording size           {size / 1e6:7.2f} MB ({size / n / 1e3:.1f} kB/iteration)")
+
+
+def paired(times: dict[str, list[float]]) -> tuple[float, float]:
+    """The median ratio of each run with the recorder to the run without it just before
+    (on a shared machine the load changes less within a pair than over all runs), as
+    (ratio, 1) for :func:`pct`."""
+    ratios = [on / off for off, on in zip(times["off"], times["on"], strict=True)]
+    return statistics.median(ratios), 1.0
 
 
 def pct(new: float, old: float) -> str:
