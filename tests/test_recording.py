@@ -71,6 +71,28 @@ def test_same_content_gives_identical_bytes(tmp_path: Path, recorded: tuple[Path
     assert other.read_bytes() != recorded[0].read_bytes()
 
 
+def test_same_seed_gives_a_byte_identical_simulated_run(tmp_path: Path) -> None:
+    """A real simulated run through the recorder's worker thread: the same config and
+    seed give the same recording and log, byte for byte; another seed another file."""
+    from dough_framework.app import compose_config
+    from dough_framework.kernel import run_episode
+    from dough_framework.plugin_manager import build_plugin_manager
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pm = build_plugin_manager()
+
+    def run(name: str, seed: int) -> tuple[bytes, bytes]:
+        overrides = ["observers=[recorder]", "max_rolls=2", f"seed={seed}", "+resolution=qvga"]
+        run_episode(compose_config(overrides, pm), tmp_path / name, pm)
+        folder = tmp_path / name
+        return (folder / "recording.mcap").read_bytes(), (folder / "log.csv").read_bytes()
+
+    first = run("a", 3)
+    assert run("b", 3) == first
+    assert run("c", 4)[0] != first[0]
+
+
 def test_start_time_offsets_every_message_time(tmp_path: Path, recorded: tuple[Path, list]) -> None:
     """``start_time_ns`` moves every log time and every Foxglove timestamp by the same
     amount (viewers then show the date) and changes nothing that is read back."""
