@@ -106,8 +106,9 @@ def compose_config(
 
 
 #: The plugin manager :func:`main` built for its configs, handed to the first run of this
-#: process (later runs and sweep workers build their own: a manager holds one run's
-#: observers and historic hook calls).
+#: process; later runs build their own (a manager holds one run's observers and historic
+#: hook calls). A sweep worker gets an unused copy of it with every job: ``hydra.main``
+#: wraps :func:`hydra_run`, so loky pickles the task function by value, this list with it.
 _MAIN_PM: list[DoughPluginManager] = []
 
 
