@@ -211,10 +211,14 @@ def draw_chart(
             cv2.line(img, (round(left) - TICK_PX, v), (round(left), v), INK, 1)
             _text(img, f"{t:.{y_decimals}f}", left - TICK_PX - 3, v, "rm", TEXT_SCALE)
         # the series inside the panel only: drawn on a view of its box
-        box = img[round(p_top) : round(p_bottom) + 1, round(left) : round(right) + 1]
+        r0, c0 = round(p_top), round(left)
+        box = img[r0 : round(p_bottom) + 1, c0 : round(right) + 1]
         for s in panel.series:
             points = np.column_stack(
-                [(xs - x_lo) * to_u, panel_px - (np.asarray(s.y, dtype=np.float64) - y_lo) * to_v]
+                [
+                    left - c0 + (xs - x_lo) * to_u,
+                    p_bottom - r0 - (np.asarray(s.y, dtype=np.float64) - y_lo) * to_v,
+                ]
             )
             _draw_lines(box, points, s)
             _draw_dots(box, points, s)
