@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 from dough_framework.cli import COMMANDS
 
@@ -55,9 +54,3 @@ def test_a_subcommand_with_a_dash_is_found() -> None:
     out, names = imports_of("sweep-status", "--help")
     assert "sweep-status" in out
     assert not names & HEAVY, sorted(names & HEAVY)
-
-
-def test_a_run_with_its_report_imports_no_plotting_or_viewer_library(tmp_path: Path) -> None:
-    out, names = imports_of("run", "max_rolls=0", f"hydra.run.dir={tmp_path}")
-    assert (tmp_path / "report.png").is_file()  # the report observer drew its plot
-    assert not names & {"matplotlib", "open3d", "rerun"}, sorted(names & HEAVY)

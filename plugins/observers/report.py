@@ -1,9 +1,9 @@
 """Observer ``report`` (on by default): what a person looks at after a run.
 
-In the run's output folder: ``<plot>``, IoU and max height over time (drawn with
-OpenCV, :mod:`dough_framework.chart`), and ``<frames>/iter_NNN.jpg``, the annotated
-"planned roll" frame of every iteration as the original application showed it (method,
-iteration, time, IoU, heights, roll angle on the colour frame).
+In the run's output folder: ``<plot>``, IoU and max height over time (matplotlib's
+Agg canvas), and ``<frames>/iter_NNN.jpg``, the annotated "planned roll" frame of every
+iteration as the original application showed it (method, iteration, time, IoU,
+heights, roll angle on the colour frame).
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ from pathlib import Path
 import cv2
 
 from dough_framework import hookimpl
-from dough_framework.chart import BLUE, ORANGE, RED, Panel, Series, draw_chart
 from dough_framework.context import RunContext
 from dough_framework.errors import ConfigError
 from dough_framework.overlay import annotate_plan, method_name, run_rig
@@ -36,22 +35,27 @@ class ReportParams(Params):
 
 def plot_run(records: list[IterationRecord], title: str, path: Path) -> None:
     """IoU (loop and pixel) and max height (mm) of every iteration over time."""
-    metrics = [r.metrics for r in records if r.metrics is not None]
-    t = [r.time_s for r in records if r.metrics is not None]
-    iou = Panel(
-        [
-            Series([m.iou for m in metrics], "IoU", BLUE),
-            Series([m.iou_px for m in metrics], "IoU (px)", ORANGE, dashed=True, marker_px=1.5),
-        ],
-        "IoU",
-        ylim=(0.0, 1.0),
-        legend=True,
-    )
-    height = Panel(
-        [Series([m.max_height * 1e3 for m in metrics], "", RED)], "max dough height (mm)"
-    )
-    if not cv2.imwrite(str(path), draw_chart(t, [iou, height], title, "time (s)")):
-        raise OSError(f"could not write the report plot {path}")
+    from matplotlib.figure import Figure  # 0.5 s to import: when a plot is drawn, not at load
+
+    rows = [r for r in records if r.metrics is not None]
+    t = [r.time_s for r in rows]
+    fig = Figure(figsize=(7, 6), dpi=100)  # no pyplot: no global backend or state
+    ax_iou, ax_h = fig.subplots(2, 1, sharex=True)
+    ax_iou.plot(t, [r.metrics.iou for r in rows if r.metrics], "o-", ms=3, label="IoU")
+    ax_iou.plot(t, [r.metrics.iou_px for r in rows if r.metrics], ".--", ms=3, label="IoU (px)")
+    ax_iou.set_ylabel("IoU")
+    ax_iou.set_ylim(0.0, 1.0)
+    ax_iou.legend(loc="lower right")
+    ax_iou.grid(alpha=0.3)
+    ax_iou.set_title(title)
+    ax_h.plot(t, [r.metrics.max_height * 1e3 for r in rows if r.metrics], "o-", ms=3, color="C3")
+    ax_h.set_ylabel("max dough height (mm)")
+    ax_h.set_xlabel("time (s)")
+    ax_h.grid(alpha=0.3)
+    # What tight_layout gives for these labels (ticks of at most four characters), fixed:
+    # measuring the text for it took a third of the drawing.
+    fig.subplots_adjust(left=0.095, right=0.98, bottom=0.1, top=0.94, hspace=0.1)
+    fig.savefig(path, metadata={"Software": None})
 
 
 class Report:
