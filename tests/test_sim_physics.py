@@ -205,9 +205,13 @@ def test_a_forward_push_rides_over_what_a_side_push_moves(name: str) -> None:
     assert moved[True] > 3.0 * moved[False]
 
 
-def roll_out(back_flow: float, side: bool = False) -> tuple[HeightField, HeightField]:
+def roll_out(
+    back_flow: float, side: bool = False, reach: float = 0.06
+) -> tuple[HeightField, HeightField]:
     """The moulded dough before and after one roll from its centre 40 mm along +x."""
-    material = dataclasses.replace(load_material("play_doh"), back_flow=back_flow, spread=0.0)
+    material = dataclasses.replace(
+        load_material("play_doh"), back_flow=back_flow, back_reach_m=reach, spread=0.0
+    )
     field = dough()
     before = field.copy()
     end = (CENTRE[0] + 0.04, CENTRE[1])
@@ -233,6 +237,27 @@ def test_backward_flow_thickens_the_dough_behind_s_and_keeps_the_volume() -> Non
     assert abs(pushed.volume() / before.volume() - 1.0) < 1e-9
     ahead = xx > CENTRE[0] + 0.02
     assert float(pushed.h[ahead].sum()) < float(plain.h[ahead].sum())
+
+
+@pytest.mark.parametrize("reach", [0.005, 0.01])
+def test_backward_flow_piles_within_its_reach_behind_the_rolled_strip(reach: float) -> None:
+    """What leaves backward lands on the dough within ``back_reach_m`` behind the rear
+    of the strip the pin rolled (not spread over the whole dough behind S), never on
+    the bare plate, and the volume is kept."""
+    before, plain = roll_out(0.0)
+    _, pushed = roll_out(0.3, reach=reach)
+    xx, yy = before.xy()
+    lane = np.abs(yy - CENTRE[1]) < 0.5 * Pin().length
+    rear = float(xx[lane & (plain.h < before.h - 1e-4)].min())  # the strip's rear edge
+    gain = pushed.h - plain.h
+    pile = lane & (xx < rear) & (gain > 1e-4)  # elsewhere only the final relaxation's creep
+    assert pile.any()
+    assert float(xx[pile].min()) >= rear - reach - 0.002
+    assert float(before.h[pile].min()) > 0.0
+    further = lane & (xx < rear - reach - 0.004)
+    assert (before.h[further] > 1e-3).any()  # there is dough further back, left alone
+    assert float(np.abs(gain[further]).max()) < 1e-4
+    assert abs(pushed.volume() / before.volume() - 1.0) < 1e-9
 
 
 def test_backward_flow_leaves_a_push_along_the_axis_alone() -> None:
@@ -490,6 +515,8 @@ def test_bad_material_values_raise_config_errors() -> None:
         MaterialParams(flow_stress_pa=-1.0)
     with pytest.raises(ConfigError, match="back_flow"):
         MaterialParams(back_flow=1.0)
+    with pytest.raises(ConfigError, match="back_reach_m"):
+        MaterialParams(back_reach_m=0.0)
     with pytest.raises(ConfigError, match="no parameter"):
         MaterialParams.from_mapping({"name": "x", "viscosity": 3.0})
     with pytest.raises(ConfigError, match="unknown material"):

@@ -28,6 +28,7 @@ stick_probability: 0.0
 stick_fraction: 0.0
 spread: 0.36
 back_flow: 0.0
+back_reach_m: 0.06
 fit:
   fitted:
   - flow_stress_pa

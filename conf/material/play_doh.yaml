@@ -28,6 +28,7 @@ stick_probability: 0.0
 stick_fraction: 0.0
 spread: 0.27
 back_flow: 0.11
+back_reach_m: 0.06
 fit:
   fitted:
   - flow_stress_pa
@@ -35,6 +36,7 @@ fit:
   - bow_wave
   - spread
   - back_flow
+  - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
   iou_rmse: 0.0286
@@ -47,4 +49,4 @@ fit:
   objective: 5.821
   rolls_error: null
   final_iou_error: null
-  evaluations: 6
+  evaluations: 12

@@ -31,8 +31,9 @@ per sub-step:
    While rolling, a ``back_flow`` fraction of each cell's removed volume leaves
    backward instead (the exit side of a free-rolling pin extrudes against the
    motion): per lane it pushes the rolled strip back, and after the sweep it
-   thickens the lane's dough behind S evenly (cells of at least 1 mm behind the
-   strip's rearmost touched cell; the window reaches 0.12 m behind S for it).
+   thickens the lane's dough within ``back_reach_m`` behind the strip's rearmost
+   touched cell evenly (cells of at least 1 mm; the window reaches a pin radius plus
+   that behind S for it).
    Pushing along the axis (Side-Shrink), the leading end face meets the dough
    edge-on: the cells its rim sweeps push back horizontally (no part in the vertical
    balance), everything they lose goes ahead of the face (a cohesive dough's whole
@@ -70,9 +71,6 @@ from dough_framework.sim.relax import relax, settle
 from dough_framework.sim.sweep import PAD, nearest_free, spread_into, sweep
 from dough_framework.types import BoolArray, FloatArray
 
-#: How far behind S (m) the dough that a backward flow pushes may reach (the largest
-#: target, T4.5, is 0.114 m across).
-_BACK_REACH_M = 0.12
 #: Final relaxation: sweeps and tolerance (m) after each stroke.
 _FINAL_SWEEPS = 400
 _FINAL_TOL = 1e-6
@@ -151,7 +149,9 @@ class DoughPhysics:
         hy = pin.radius * abs(ry) + 0.5 * pin.length * abs(ay)
         ny, nx = field.shape
         # the window: the pin's path, and behind S the dough that the backward flow pushes
-        back = _BACK_REACH_M if mat.back_flow > 0.0 and not pin_along_motion else 0.0
+        back = (
+            pin.radius + mat.back_reach_m if mat.back_flow > 0.0 and not pin_along_motion else 0.0
+        )
         xs_path = (sx - back * ux, sx, end[0])
         ys_path = (sy - back * uy, sy, end[1])
         c0 = max(int(math.floor((min(xs_path) - hx - field.origin[0]) / cell)) - PAD, 0)
@@ -211,6 +211,7 @@ class DoughPhysics:
                 mat.cohesion_m,
                 mat.granular,
                 mat.back_flow,
+                mat.back_reach_m,
             ),
             (self.arm.stiffness_n_per_m, self.arm.force_cap_n),
         )

@@ -109,6 +109,9 @@ class MaterialParams:
     #: pushes the rolled strip back and thickens the dough behind S, lane by lane
     #: (:mod:`dough_framework.sim.dough`). 0: all of it goes ahead.
     back_flow: float = 0.0
+    #: How far (m) behind the rolled strip's rear the backward flow spreads into the
+    #: dough (the extrusion length of the shove; the dough beyond stays as it was).
+    back_reach_m: float = 0.06
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
@@ -127,6 +130,7 @@ class MaterialParams:
             ("stick_probability", 0 <= self.stick_probability <= 1, "in [0, 1]"),
             ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
             ("back_flow", 0 <= self.back_flow < 1, "in [0, 1)"),
+            ("back_reach_m", self.back_reach_m > 0, "> 0"),
             ("spread", math.isfinite(self.spread) and self.spread >= 0, "finite and >= 0"),
         )
         for key, ok, rule in checks:

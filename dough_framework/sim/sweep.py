@@ -6,8 +6,8 @@ finds the pin-bottom height where arm and dough balance
 (:func:`~dough_framework.sim.press.balance_depths`), removes the penetration, puts the
 removed volume back (:func:`_deposit`: the lane's bow wave ahead of the contact line,
 the rest on the nearest free cell (:func:`nearest_free`), smeared by
-:func:`spread_into`; a rolling pin's backward flow, per lane, into the dough behind S
-after the sweep, :func:`_deposit_behind`) and every
+:func:`spread_into`; a rolling pin's backward flow, per lane, into the dough within its
+reach behind S after the sweep, :func:`_deposit_behind`) and every
 ``RELAX_EVERY`` sub-steps relaxes the moved material
 (:func:`~dough_framework.sim.relax.relax_sweeps`). Each sub-step is a few hundred
 microseconds of numpy calls in plain Python; compiled, the whole stroke costs about
@@ -204,13 +204,14 @@ def _deposit_behind(
     s_u0: FloatArray,
     lanes: IntArray,
     lane_back: FloatArray,
+    reach: float,
 ) -> None:
     """Put each lane's backward-extruded volume ``lane_back`` into the dough behind
-    the rolled strip: the strip shoves it back and the cohesive dough thickens evenly,
-    every untouched cell of the lane behind the strip's rearmost touched cell that
-    holds at least ``DOUGH_M`` (dough, not the bare plate or a smear) by the same
-    amount. A lane with no dough behind it keeps the volume on its rearmost touched
-    cell."""
+    the rolled strip: the strip shoves it back and the cohesive dough thickens evenly
+    over the extrusion length ``reach`` (m), every untouched cell of the lane within
+    ``reach`` behind the strip's rearmost touched cell that holds at least ``DOUGH_M``
+    (dough, not the bare plate or a smear) by the same amount. A lane with no dough
+    there keeps the volume on its rearmost touched cell."""
     ny, nx = win.shape
     n_lanes = lane_back.size
     rear = np.full(n_lanes, np.inf)
@@ -227,7 +228,8 @@ def _deposit_behind(
     for i in range(ny):
         for j in range(nx):
             lane = lanes[i, j]
-            if not touched[i, j] and s_u0[i, j] < rear[lane] and win[i, j] >= DOUGH_M:
+            near = rear[lane] - reach <= s_u0[i, j] < rear[lane]
+            if not touched[i, j] and near and win[i, j] >= DOUGH_M:
                 behind[i, j] = True
                 count[lane] += 1.0
     for i in range(ny):
@@ -293,7 +295,7 @@ def sweep(
         float, float, float, float, float, float, float, float, float, float, float, float
     ],
     path: tuple[int, float, float, float],
-    material: tuple[float, float, float, float, float, float, bool, float],
+    material: tuple[float, float, float, float, float, float, bool, float, float],
     arm: tuple[float, float],
 ) -> tuple[float, float, float, float]:
     """Sweep the pin over ``win`` (modified in place; ``before`` is its copy at the start
@@ -308,14 +310,24 @@ def sweep(
     of travel (ur, ua) and the footprint's half extents in x and y (hx, hy). ``path``:
     sub-steps, their length, commanded pin-bottom height at S and at E. ``material``:
     flow stress, rolling stress factor, sink slope, bow wave, tan(relax angle),
-    cohesion, granular, backward flow. ``arm``: stiffness, force cap.
+    cohesion, granular, backward flow and its reach (m). ``arm``: stiffness, force cap.
 
     Returns the press force and pin-bottom height at S, the largest force during the
     sweep and the displaced volume (m^3).
     """
     radius, half_length, end_radius, cell, x0, y0, ux, uy, ur, ua, hx, hy = geometry
     n_sub, step, z_cmd0, z_cmd1 = path
-    flow_stress, rolling_factor, sink_slope, bow_wave, tan, cohesion, granular, back_flow = material
+    (
+        flow_stress,
+        rolling_factor,
+        sink_slope,
+        bow_wave,
+        tan,
+        cohesion,
+        granular,
+        back_flow,
+        back_reach,
+    ) = material
     stiffness, cap = arm
     ny, nx = win.shape
     cell_area = cell * cell
@@ -428,5 +440,5 @@ def sweep(
             relax_sweeps(hc, cell, tan, cohesion, still, 1, 0.0)
         touched[wi : wi + by, wj : wj + bx] |= cc
     if lane_back.any():
-        _deposit_behind(win, touched, s_u0, lanes, lane_back)
+        _deposit_behind(win, touched, s_u0, lanes, lane_back, back_reach)
     return press_force, press_z, max_force, displaced

@@ -53,13 +53,14 @@ START_METHODS: tuple[str, ...] = ("centroid_2d", "centroid_3d", "highest_point")
 
 #: The fields fitted per material, their bounds, and which are searched in log space.
 FIT_FIELDS: dict[str, tuple[str, ...]] = {
-    "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave", "back_flow"),
+    "play_doh": ("flow_stress_pa", "sink_slope", "bow_wave", "back_flow", "back_reach_m"),
     "plasticine": (
         "flow_stress_pa",
         "rolling_stress_factor",
         "sink_slope",
         "bow_wave",
         "back_flow",
+        "back_reach_m",
     ),
     "kinetic_sand": ("crack_thickness_m", "stick_probability", "rolling_stress_factor"),
 }
@@ -69,6 +70,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "sink_slope": (0.02, 0.6),
     "bow_wave": (0.1, 0.8),
     "back_flow": (0.0, 0.6),
+    "back_reach_m": (0.005, 0.12),
     "spring_back": (0.0, 0.2),
     "crack_thickness_m": (0.0005, 0.02),
     "stick_probability": (0.0, 1.0),
