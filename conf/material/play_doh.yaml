@@ -1,9 +1,9 @@
 # play_doh: calibrated by `dough calibrate` against the real exp01 logs.
-# Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow.
+# Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow, back_reach_m.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean and spread curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.029, max height RMSE 2.08 mm, height at S RMSE 1.82 mm;
-# spread RMSE: iou 0.0238, max_height_mm 1.44, height_at_s_mm 0.775.
+# IoU RMSE 0.028, max height RMSE 2.09 mm, height at S RMSE 1.81 mm;
+# spread RMSE: iou 0.0232, max_height_mm 1.45, height_at_s_mm 0.766.
 defaults:
   - base
   - _self_
@@ -39,14 +39,16 @@ fit:
   - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0286
-  max_height_rmse_mm: 2.077
-  height_at_s_rmse_mm: 1.821
+  iou_rmse: 0.0283
+  max_height_rmse_mm: 2.091
+  height_at_s_rmse_mm: 1.815
   sd_rmse:
-    iou: 0.0238
-    max_height_mm: 1.4404
-    height_at_s_mm: 0.7748
-  objective: 5.821
+    iou: 0.0232
+    max_height_mm: 1.4532
+    height_at_s_mm: 0.7659
+  objective: 5.802
   rolls_error: null
+  median_rolls_error: null
+  long_runs_error: null
   final_iou_error: null
   evaluations: 12
