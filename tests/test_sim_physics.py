@@ -11,7 +11,12 @@ import pytest
 from scipy.ndimage import distance_transform_edt
 
 from dough_framework.errors import ConfigError
-from dough_framework.sim.dough import DoughPhysics, RollPhysics
+from dough_framework.sim.dough import (
+    SPLIT_HALF_WIDTH_M,
+    SPLIT_MIN_PART,
+    DoughPhysics,
+    RollPhysics,
+)
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
@@ -470,6 +475,93 @@ def test_a_clean_pin_takes_no_sand_and_a_coated_one_drops_a_cone_near_e() -> Non
     assert runs["coated"][beyond].sum() > runs["never"][beyond].sum()
 
 
+def _splitting_sand() -> MaterialParams:
+    """Kinetic sand that splits along layers thinner than 12 mm (its preset does not:
+    docs/SIMULATOR.md, "Kinetic sand")."""
+    return dataclasses.replace(load_material("kinetic_sand"), split_thickness_m=0.012)
+
+
+def _two_piles(strip_m: float) -> HeightField:
+    """Two piles of 15 mm (radius 15 mm, centres 50 mm apart along x) joined by a
+    strip ``strip_m`` thick and 20 mm wide."""
+    field = HeightField(np.zeros((60, 100)), 0.001, (CENTRE[0] - 0.05, CENTRE[1] - 0.03))
+    xx, yy = field.xy()
+    piles = np.minimum(
+        np.hypot(xx - CENTRE[0] + 0.025, yy - CENTRE[1]),
+        np.hypot(xx - CENTRE[0] - 0.025, yy - CENTRE[1]),
+    )
+    strip = (np.abs(xx - CENTRE[0]) < 0.025) & (np.abs(yy - CENTRE[1]) < 0.01)
+    field.h[:] = np.where(piles < 0.015, 0.015, np.where(strip, strip_m, 0.0))
+    return field
+
+
+def _large_parts(field: HeightField) -> int:
+    from scipy.ndimage import label
+    from scipy.ndimage import sum as part_sums
+
+    labels, n = label(field.h > 0.0, structure=np.ones((3, 3), dtype=bool))
+    volumes = np.asarray(part_sums(field.h, labels, np.arange(1, n + 1)))
+    return int(np.sum(volumes >= SPLIT_MIN_PART * field.h.sum()))
+
+
+def test_a_thin_strip_joining_two_piles_cracks_across_and_conserves_the_volume() -> None:
+    """Two piles joined only by a strip thinner than the split thickness under the
+    pin's path come apart: a crack of bare cells at least 2 x SPLIT_HALF_WIDTH_M wide
+    across the strip, its sand spread back onto the piles (no ridge), volume exact."""
+    sand = _splitting_sand()
+    field = _two_piles(0.3 * sand.split_thickness_m)
+    v0, top = field.h.sum(), field.h.max()
+    assert _large_parts(field) == 1
+    crack = DoughPhysics(sand)._split(field, (0, 0), field.h, np.ones(field.shape, bool))
+    assert crack.any() and np.all(field.h[crack] == 0.0)
+    assert _large_parts(field) == 2
+    assert field.h.sum() == pytest.approx(v0, rel=1e-12)
+    assert field.h.max() - top < 0.001
+    xx, _ = field.xy()
+    across = crack[field.shape[0] // 2]  # the crack's width along the strip
+    assert across.sum() * field.cell >= 2 * SPLIT_HALF_WIDTH_M - field.cell
+    assert np.all(np.abs(xx[field.shape[0] // 2][across] - CENTRE[0]) < 0.01)
+
+
+def test_a_thick_strip_a_pile_or_a_strip_beside_the_path_does_not_split() -> None:
+    """Nothing splits where the link is thicker than the split thickness, where the
+    pin's path does not cover the thin link, or in one moulded pile."""
+    sand = _splitting_sand()
+    everywhere = np.ones((60, 100), dtype=bool)
+    cases = {
+        "thick strip": (_two_piles(1.5 * sand.split_thickness_m), everywhere),
+        "path elsewhere": (_two_piles(0.3 * sand.split_thickness_m), ~everywhere),
+    }
+    pile = dough()
+    cases["moulded pile"] = (pile, np.ones(pile.shape, dtype=bool))
+    for name, (field, path) in cases.items():
+        before = field.h.copy()
+        crack = DoughPhysics(sand)._split(field, (0, 0), field.h, path)
+        assert not crack.any(), name
+        assert np.array_equal(field.h, before), name
+
+
+def test_a_coated_pin_splits_sand_along_its_thin_track_deterministically() -> None:
+    """Pressed hard across the moulded sand, the pin leaves a thin track between two
+    ridges; with sticking certain, the coated pin's next pass along it splits the sand
+    into two large parts instead of dropping a clump, the same for the same seed,
+    with the volume conserved."""
+    sand = dataclasses.replace(_splitting_sand(), stick_probability=1.0, split_thickness_m=0.016)
+    results = []
+    for _ in range(2):
+        field = dough()
+        v0 = field.volume()
+        physics, rng = DoughPhysics(sand), np.random.default_rng(5)
+        end = (CENTRE[0] + 0.05, CENTRE[1])
+        physics.roll(field, CENTRE, end, 0.05, rng=rng, pin_coated=False)
+        assert _large_parts(field) == 1
+        physics.roll(field, CENTRE, end, 0.05, rng=rng, pin_coated=True)
+        assert field.volume() == pytest.approx(v0, rel=1e-9)
+        results.append(field.h.copy())
+    assert _large_parts(field) == 2
+    assert np.array_equal(results[0], results[1])
+
+
 def test_a_sticky_material_needs_a_generator() -> None:
     field = dough()
     with pytest.raises(ConfigError, match="rng"):
@@ -490,6 +582,8 @@ def test_bad_material_values_raise_config_errors() -> None:
         MaterialParams(flow_stress_pa=-1.0)
     with pytest.raises(ConfigError, match="back_flow"):
         MaterialParams(back_flow=1.0)
+    with pytest.raises(ConfigError, match="split_thickness_m"):
+        MaterialParams(split_thickness_m=-0.001)
     with pytest.raises(ConfigError, match="no parameter"):
         MaterialParams.from_mapping({"name": "x", "viscosity": 3.0})
     with pytest.raises(ConfigError, match="unknown material"):

@@ -60,6 +60,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
@@ -76,6 +77,11 @@ _BACK_REACH_M = 0.12
 #: Final relaxation: sweeps and tolerance (m) after each stroke.
 _FINAL_SWEEPS = 400
 _FINAL_TOL = 1e-6
+#: A split separates parts of at least this share of the material's volume (the real
+#: sand split into large parts; a smaller clump comes off as a sticking drop).
+SPLIT_MIN_PART = 0.1
+#: Half the width (m) of the crack a split opens.
+SPLIT_HALF_WIDTH_M = 0.003
 
 
 @dataclass(frozen=True)
@@ -225,7 +231,13 @@ class DoughPhysics:
             if rng is None:
                 raise ConfigError("a sticky material needs rng to draw its sticking events")
             if rng.random() < mat.stick_probability and pin_coated:
-                self._stick(field, win, before, touched, end, (ax, ay), rng)
+                crack = np.zeros(win.shape, dtype=bool)
+                if mat.split_thickness_m > 0.0 and not pin_along_motion:
+                    path = (s_r0 >= 0.0) & (s_r0 <= length) & (np.abs(s_a0) <= 0.5 * pin.length)
+                    crack = self._split(field, (r0, c0), win, path)
+                    torn |= crack
+                if not crack.any():
+                    self._stick(field, win, before, touched, end, (ax, ay), rng)
         moved = _dilate8(_dilate8(touched | (win != before)))
         (settle if mat.granular else relax)(
             win,
@@ -267,6 +279,43 @@ class DoughPhysics:
         win[torn] = 0.0
         spread_into(win, add, edges)
         return torn
+
+    def _split(
+        self, field: HeightField, corner: tuple[int, int], win: FloatArray, path: BoolArray
+    ) -> BoolArray:
+        """The coated pin pulls the sand it sticks to as it rolls and lifts off, and a
+        weakly cohesive sand fails in tension where it is thin: where the material
+        under the pin's ``path`` that is thinner than ``split_thickness_m`` is all that
+        joins two large parts (each at least :data:`SPLIT_MIN_PART` of the volume,
+        8-connected over the whole plate), the sand cracks along the line where the
+        nearest part changes. The crack (the thin cells within
+        :data:`SPLIT_HALF_WIDTH_M` of that line) is left bare; its material crumbles
+        back onto the part it came from, evenly over that part's cells in the window.
+        Returns the crack (none when the thin layer joins no two large parts)."""
+        none = np.zeros(win.shape, dtype=bool)
+        (r0, c0), (nr, nc) = corner, win.shape
+        thin = path & (win > 0.0) & (win < self.material.split_thickness_m)
+        if not thin.any():
+            return none
+        solid = field.h > 0.0
+        solid[r0 : r0 + nr, c0 : c0 + nc] &= ~thin
+        labels, n = ndimage.label(solid, structure=np.ones((3, 3), dtype=bool))
+        volumes = np.asarray(ndimage.sum(field.h, labels, np.arange(1, n + 1)))
+        parts = labels[r0 : r0 + nr, c0 : c0 + nc]
+        if np.sum(volumes >= SPLIT_MIN_PART * float(field.h.sum())) < 2 or not parts.any():
+            return none
+        to_row, to_col = nearest_free(parts == 0)
+        owner = parts[to_row, to_col]
+        line = np.zeros(win.shape, dtype=bool)
+        line[:-1, :] |= owner[:-1, :] != owner[1:, :]
+        line[:, :-1] |= owner[:, :-1] != owner[:, 1:]
+        reach = SPLIT_HALF_WIDTH_M / field.cell
+        crack = thin & (ndimage.distance_transform_edt(~line) <= reach)
+        gained = np.bincount(owner[crack], weights=win[crack], minlength=n + 1)
+        area = np.bincount(parts.ravel(), minlength=n + 1).astype(np.float64)
+        win[crack] = 0.0
+        win += np.where(parts > 0, (gained / np.maximum(area, 1.0))[parts], 0.0)
+        return crack
 
     def _stick(
         self,

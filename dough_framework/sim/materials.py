@@ -92,6 +92,11 @@ class MaterialParams:
     #: A layer already thinner than this (m) that the pin passes over again and leaves
     #: thinner than it tears: it pulls back to the crack's edges (0 = never).
     crack_thickness_m: float = 0.0
+    #: When material sticks to the pin, a layer under the pin's path thinner than this
+    #: (m) that is all that joins two large parts of the material fails in tension
+    #: and the parts separate instead (a weakly cohesive sand; 0 = never;
+    #: :meth:`~dough_framework.sim.dough.DoughPhysics.roll`).
+    split_thickness_m: float = 0.0
     #: Probability that some material sticks to the pin in a pass and drops elsewhere
     #: (from the pin's second pass on: the first one only coats the clean pin).
     stick_probability: float = 0.0
@@ -124,6 +129,7 @@ class MaterialParams:
             ("bow_wave", 0 <= self.bow_wave < 1, "in [0, 1)"),
             ("spring_back", 0 <= self.spring_back < 1, "in [0, 1)"),
             ("crack_thickness_m", self.crack_thickness_m >= 0, ">= 0"),
+            ("split_thickness_m", self.split_thickness_m >= 0, ">= 0"),
             ("stick_probability", 0 <= self.stick_probability <= 1, "in [0, 1]"),
             ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
             ("back_flow", 0 <= self.back_flow < 1, "in [0, 1)"),

@@ -71,6 +71,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "back_flow": (0.0, 0.6),
     "spring_back": (0.0, 0.2),
     "crack_thickness_m": (0.0005, 0.02),
+    "split_thickness_m": (0.002, 0.02),
     "stick_probability": (0.0, 1.0),
     "stick_fraction": (0.02, 0.5),
     "spread": (0.0, 0.6),
