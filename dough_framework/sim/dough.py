@@ -46,7 +46,9 @@ After the sweep: elastic spring-back of the rolled strip (volume taken back from
 cells that gained), then for crumbly materials tearing of layers that were already
 thinner than ``crack_thickness_m`` where the pin passed over them again (the cracks
 stay open through the settling) and material sticking to the pin once it is coated
-(after its first pass; dropped near E), and a final relaxation of the moved material
+(after its first pass; dropped near E, or, where a layer under the pin's path thinner
+than ``split_thickness_m`` is all that joins two large parts, the sand splits there
+instead), and a final relaxation of the moved material
 (the untouched moulded walls keep their shape; a granular material settles at once,
 :func:`~dough_framework.sim.relax.settle`). All
 work happens in the bounding box of the pin's path. Every operation moves volume
