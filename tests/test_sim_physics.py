@@ -562,6 +562,11 @@ def test_a_coated_pin_splits_sand_along_its_thin_track_deterministically() -> No
     assert np.array_equal(results[0], results[1])
 
 
+def test_a_negative_split_thickness_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="split_thickness_m"):
+        MaterialParams(split_thickness_m=-0.001)
+
+
 def test_a_sticky_material_needs_a_generator() -> None:
     field = dough()
     with pytest.raises(ConfigError, match="rng"):
@@ -582,8 +587,6 @@ def test_bad_material_values_raise_config_errors() -> None:
         MaterialParams(flow_stress_pa=-1.0)
     with pytest.raises(ConfigError, match="back_flow"):
         MaterialParams(back_flow=1.0)
-    with pytest.raises(ConfigError, match="split_thickness_m"):
-        MaterialParams(split_thickness_m=-0.001)
     with pytest.raises(ConfigError, match="no parameter"):
         MaterialParams.from_mapping({"name": "x", "viscosity": 3.0})
     with pytest.raises(ConfigError, match="unknown material"):
