@@ -53,7 +53,9 @@ def test_the_reset_on_open_and_stale_output_are_handled(board: FakeBoard) -> Non
     try:
         first = reader.wait_newer(-1.0, 2.0)
         assert first.seq == 0  # nothing from before READY leaked through
-        assert reader.stats.before_ready == 2  # the old line and the one cut by the reset
+        # The old line and the one cut by the reset, and any line the streaming board sent
+        # after pyserial's flush on open but before it saw the flush (a race under load).
+        assert reader.stats.before_ready >= 2
         assert reader.stats.firmware_version == "1.1.0" and reader.stats.checksummed
         wait_for(lambda: reader.stats.readings >= 20)
         latest = reader.latest()
