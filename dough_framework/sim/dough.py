@@ -63,7 +63,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from dough_framework.errors import ConfigError
 from dough_framework.sim.heightfield import HeightField
@@ -295,6 +294,8 @@ class DoughPhysics:
         :data:`SPLIT_HALF_WIDTH_M` of that line) is left bare; its material crumbles
         back onto the part it came from, evenly over that part's cells in the window.
         Returns the crack (none when the thin layer joins no two large parts)."""
+        from scipy import ndimage  # 0.1 s to import: only for a material that splits
+
         none = np.zeros(win.shape, dtype=bool)
         (r0, c0), (nr, nc) = corner, win.shape
         thin = path & (win > 0.0) & (win < self.material.split_thickness_m)
