@@ -100,7 +100,8 @@ def test_check_sees_another_policy(tmp_path: Path, pm: DoughPluginManager) -> No
         run["config"]["start_point"] = {"name": "centroid_3d"}
 
     rewrite(FIXTURE, other, edit=edit_json(Topic.RUN, 0, centroid))
-    fields = {d.field for d in check_replay(other, pm).divergences}
+    with pytest.warns(RecordingWarning, match="stroke fields differ"):
+        fields = {d.field for d in check_replay(other, pm).divergences}
     assert {"S", "E", "stroke.start"} <= fields
 
 
