@@ -112,17 +112,20 @@ class Run:
 class Curves:
     """Per iteration, over the runs that reached it: the mean (``mean[q]``) and the
     sample standard deviation (``sd[q]``, NaN below 2 runs) of every quantity of
-    :data:`QUANTITIES`; the number of runs that reached each iteration; the mean
-    number of rolls (and each run's, ``rolls_each``); the mean and the population std
-    of the final IoU."""
+    :data:`QUANTITIES`; the number of runs that reached each iteration; each run's
+    number of rolls (``rolls_each``; their mean: ``rolls``); the mean and the
+    population std of the final IoU."""
 
     mean: dict[str, FloatArray]
     sd: dict[str, FloatArray]
     runs: FloatArray
-    rolls: float
     rolls_each: tuple[int, ...]
     final_iou: float
     final_iou_std: float
+
+    @property
+    def rolls(self) -> float:
+        return float(np.mean(self.rolls_each))
 
     @property
     def iou(self) -> FloatArray:
@@ -182,9 +185,7 @@ def _mean_curves(series: Sequence[Run]) -> Curves:
     finals = np.array([run.iou[-1] for run in series])
     runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
     each = tuple(len(run.iou) - 1 for run in series)
-    return Curves(
-        mean, sd, runs, float(np.mean(each)), each, float(finals.mean()), float(finals.std())
-    )
+    return Curves(mean, sd, runs, each, float(finals.mean()), float(finals.std()))
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
