@@ -26,6 +26,21 @@ def test_uniform_integers_are_the_generators_integers(
     assert ours.random() == numpys.random()
 
 
+@pytest.mark.parametrize("generator", ["PCG64", "PCG64DXSM", "SFC64", "Philox", "MT19937"])
+def test_uniform_integers_keep_the_generators_half_word(generator: str) -> None:
+    """Odd word counts leave half a 64-bit output kept in the generator; the next draws,
+    ours or numpy's, of any kind, take it as numpy would."""
+    make = getattr(np.random, generator)
+    ours, numpys = np.random.Generator(make(7)), np.random.Generator(make(7))
+    for shape in [(3,), (1,), (2, 2), (5,), (480, 640, 3), (7,), (6,)]:
+        fast = uniform_integers(ours, shape, np.uint8)  # 1, 1, 1, 2, 230400, 2, 2 words
+        direct = numpys.integers(0, 256, shape, dtype=np.uint8)
+        np.testing.assert_array_equal(fast, direct)
+        odd = int(ours.integers(0, 2**32, 1, dtype=np.uint32)[0])
+        assert odd == int(numpys.integers(0, 2**32, 1, dtype=np.uint32)[0])
+        assert ours.normal() == numpys.normal()
+
+
 @pytest.mark.parametrize("sigma", [0.5, 1.7])
 def test_blur_of_the_drawn_boxes_is_the_blur_of_the_frame(sigma: float) -> None:
     cam = SimCamera(CameraParams(blur_sigma_px=sigma), np.random.default_rng(0))

@@ -161,13 +161,42 @@ def uniform_integers(
     rng: np.random.Generator, shape: tuple[int, ...], dtype: type[np.uint8] | type[np.uint16]
 ) -> np.ndarray:
     """``rng.integers(0, 2**bits, shape, dtype)`` over the whole range of an 8- or 16-bit
-    type, the same values at about half the cost: numpy cuts them from 32-bit draws,
+    type, the same values at a fraction of the cost: numpy cuts them from 32-bit draws,
     low bits first, which is these draws' little-endian bytes."""
     count = math.prod(shape)
     if sys.byteorder != "little":
         return rng.integers(0, np.iinfo(dtype).max + 1, shape, dtype=dtype)
     words = -(-count * np.dtype(dtype).itemsize // 4)
-    return rng.integers(0, 2**32, words, dtype=np.uint32).view(dtype)[:count].reshape(shape)
+    return _uint32_words(rng, words).view(dtype)[:count].reshape(shape)
+
+
+#: Bit generators whose 32-bit draws are the halves of their 64-bit outputs, low half
+#: first, the high half kept for the next 32-bit draw (numpy's ``next_uint32``).
+_HALVED_64 = ("PCG64", "PCG64DXSM", "SFC64")
+
+
+def _uint32_words(rng: np.random.Generator, count: int) -> np.ndarray:
+    """``rng.integers(0, 2**32, count, dtype=np.uint32)``: the same words, and the
+    generator in the same state after. For the generators of ``_HALVED_64`` they are
+    the raw 64-bit outputs (``random_raw``, about half the cost of ``integers``) cut
+    in two, with the kept half taken first and an odd one out kept as numpy keeps it."""
+    bits = rng.bit_generator
+    if type(bits).__name__ not in _HALVED_64 or count == 0:
+        return rng.integers(0, 2**32, count, dtype=np.uint32)
+    state = bits.state
+    first = 1 if state["has_uint32"] else 0
+    rest = count - first
+    raw = bits.random_raw(-(-rest // 2)).view(np.uint32)
+    if first or rest % 2:
+        out = np.empty(count, np.uint32)
+        out[:first] = state["uinteger"]
+        out[first:] = raw[:rest]
+    else:
+        out = raw
+    state = bits.state
+    state["has_uint32"], state["uinteger"] = (1, int(raw[-1])) if rest % 2 else (0, 0)
+    bits.state = state
+    return out
 
 
 def _ksize(sigma: float) -> int:
