@@ -476,28 +476,51 @@ def test_kinetic_sand_breaks_into_pieces_under_repeated_rolls() -> None:
 
 def test_a_clean_pin_takes_no_sand_and_a_coated_one_drops_a_cone_near_e() -> None:
     """Kinetic sand clings to itself, not to clean steel: with sticking certain, the
-    clean pin's pass drops nothing (the same as a sand that never sticks); a coated
-    pin's pass drops a cone beyond E. Both conserve the volume."""
-    sure = dataclasses.replace(load_material("kinetic_sand"), stick_probability=1.0)
+    clean pin's (first) pass drops nothing (the same as a sand that never sticks); a
+    coated pin's pass drops a cone beyond E. All conserve the volume."""
+    sure = dataclasses.replace(
+        load_material("kinetic_sand"), stick_probability=1.0, split_thickness_m=0.0
+    )
     never = dataclasses.replace(sure, stick_probability=0.0)
     end = (CENTRE[0] + 0.045, CENTRE[1])
     runs = {}
     for label, material, coated in (
         ("clean", sure, False),
+        ("clean, never sticks", never, False),
         ("never", never, True),
         ("coated", sure, True),
     ):
         field = dough()
         v0 = field.volume()
         DoughPhysics(material).roll(
-            field, CENTRE, end, 0.05, rng=np.random.default_rng(3), pin_coated=coated
+            field, CENTRE, end, 0.05, rng=np.random.default_rng(3), first_pass=not coated
         )
         assert field.volume() == pytest.approx(v0, rel=1e-9)
         runs[label] = field.h
-    assert np.array_equal(runs["clean"], runs["never"])
+    assert np.array_equal(runs["clean"], runs["clean, never sticks"])
     xx, _ = dough().xy()
     beyond = xx > end[0]
     assert runs["coated"][beyond].sum() > runs["never"][beyond].sum()
+
+
+@pytest.mark.parametrize("name", MATERIALS)
+def test_a_compacting_material_gives_way_to_the_first_pass_only(name: str) -> None:
+    """``compaction_factor``: the pin's first pass meets the loose material, every later
+    one the compacted material, stiffer by that factor: on the same dough the first
+    pass displaces more. Without compaction both passes are the same."""
+    never_sticks = dataclasses.replace(load_material(name), stick_probability=0.0)
+    end = (CENTRE[0] + 0.04, CENTRE[1])
+    for factor in (1.0, 4.0):
+        material = dataclasses.replace(never_sticks, compaction_factor=factor)
+        moved = {}
+        for first in (True, False):
+            field = dough()
+            result = DoughPhysics(material).roll(field, CENTRE, end, 0.05, first_pass=first)
+            moved[first] = result.displaced_m3
+        if factor == 1.0:
+            assert moved[True] == moved[False]
+        else:
+            assert moved[True] > 1.2 * moved[False]
 
 
 def _splitting_sand() -> MaterialParams:
@@ -578,9 +601,9 @@ def test_a_coated_pin_splits_sand_along_its_thin_track_deterministically() -> No
         v0 = field.volume()
         physics, rng = DoughPhysics(sand), np.random.default_rng(5)
         end = (CENTRE[0] + 0.05, CENTRE[1])
-        physics.roll(field, CENTRE, end, 0.05, rng=rng, pin_coated=False)
+        physics.roll(field, CENTRE, end, 0.05, rng=rng, first_pass=True)
         assert _large_parts(field) == 1
-        physics.roll(field, CENTRE, end, 0.05, rng=rng, pin_coated=True)
+        physics.roll(field, CENTRE, end, 0.05, rng=rng, first_pass=False)
         assert field.volume() == pytest.approx(v0, rel=1e-9)
         results.append(field.h.copy())
     assert _large_parts(field) == 2

@@ -16,7 +16,9 @@ per sub-step:
    glides off the dough's edge instead of diving to the plate. The rig rolls every
    stroke in the same time, so a short stroke is slow: with ``rate_exponent`` n > 0 the
    rolling stress scales with ``(v / reference_speed_m_s)^n`` and the sinking limit is
-   a rate, ``sink_slope * reference_speed_m_s`` per second.
+   a rate, ``sink_slope * reference_speed_m_s`` per second. From the pin's second
+   touching stroke on, every stress is ``compaction_factor`` times higher (a loose
+   material compacted by the first pass; 1 in the presets).
 2. Displace: every cell above the underside loses its penetration.
 3. Re-deposit: a ``bow_wave`` fraction of each lane's removed volume (lanes run along
    the motion), and all of what the rear half removed, is put on the lane's cells just
@@ -132,17 +134,18 @@ class DoughPhysics:
         rng: np.random.Generator | None = None,
         z_ee_end: float | None = None,
         speed_m_s: float | None = None,
-        pin_coated: bool = True,
+        first_pass: bool = False,
     ) -> RollPhysics:
         """Sweep the pin from ``start`` to ``end`` (base-frame xy) with the end effector
         commanded at ``z_ee`` (going linearly to ``z_ee_end`` at E when given); modifies
         ``field`` in place. ``rng`` draws the sticking events of sticky materials
         (required when ``stick_probability > 0``); ``speed_m_s`` is the roll speed
-        (default: the material's reference speed). ``pin_coated``: whether the
-        material already coats the pin; a sticky granular material (kinetic sand:
-        grains in a silicone binder) clings to itself, not to clean steel, so a clean
-        pin's pass only coats it and nothing sticks (the sim world passes False until
-        its first stroke that touched the material)."""
+        (default: the material's reference speed). ``first_pass``: whether the pin
+        has not yet touched this material in the run (the sim world passes True until
+        its first stroke that touched it). Such a pass meets the loose material (no
+        ``compaction_factor``), and nothing sticks: a sticky granular material
+        (kinetic sand: grains in a silicone binder) clings to itself, not to clean
+        steel, so the clean pin's first pass only coats it."""
         cell, pin, mat = field.cell, self.pin, self.material
         z_cmd0 = z_ee - self.arm.contact_ee_z
         z_cmd1 = z_cmd0 if z_ee_end is None else z_ee_end - self.arm.contact_ee_z
@@ -210,7 +213,7 @@ class DoughPhysics:
             ),
             (n_sub, length / n_sub, z_cmd0, z_cmd1),
             (
-                mat.flow_stress_pa,
+                mat.flow_stress_pa * (1.0 if first_pass else mat.compaction_factor),
                 mat.rolling_stress_factor * pace**mat.rate_exponent,
                 sink,
                 mat.bow_wave,
@@ -232,7 +235,7 @@ class DoughPhysics:
         if mat.stick_probability > 0.0 and mat.stick_fraction > 0.0:
             if rng is None:
                 raise ConfigError("a sticky material needs rng to draw its sticking events")
-            if rng.random() < mat.stick_probability and pin_coated:
+            if rng.random() < mat.stick_probability and not first_pass:
                 crack = np.zeros(win.shape, dtype=bool)
                 if mat.split_thickness_m > 0.0 and not pin_along_motion:
                     path = (s_r0 >= 0.0) & (s_r0 <= length) & (np.abs(s_a0) <= 0.5 * pin.length)

@@ -65,6 +65,10 @@ class MaterialParams:
     #: While rolling, the dough resists this many times more than under the slow press
     #: at S (a viscoplastic dough is stiffer at the higher strain rate of a roll).
     rolling_stress_factor: float = 1.0
+    #: Once the pin has passed over the material (from its second stroke on), every
+    #: stress (press and roll) is this many times higher: a moulded kinetic sand is
+    #: loose, a rolled one compacted (1: no change).
+    compaction_factor: float = 1.0
     #: While rolling, the pin sinks at most this much per unit of travel: the dough
     #: flows away at a finite rate, so a pin leaving the dough glides off its edge.
     sink_slope: float = 0.1
@@ -124,6 +128,7 @@ class MaterialParams:
         checks = (
             ("flow_stress_pa", self.flow_stress_pa > 0, "> 0"),
             ("rolling_stress_factor", self.rolling_stress_factor >= 1, ">= 1"),
+            ("compaction_factor", self.compaction_factor >= 1, ">= 1"),
             ("sink_slope", self.sink_slope > 0, "> 0"),
             ("reference_speed_m_s", self.reference_speed_m_s > 0, "> 0"),
             ("rate_exponent", 0 <= self.rate_exponent <= 1, "in [0, 1]"),

@@ -149,7 +149,7 @@ class SimWorld:
         spring = ArmSpring(arm.stiffness_n_per_m, arm.force_cap_n, arm.contact_ee_z)
         pin = Pin(arm.pin_radius_m, arm.pin_length_m, arm.pin_end_radius_m)
         self.physics = DoughPhysics(self.material, pin, spring)
-        self.pin_coated = False  # the clean pin: nothing sticks before it touched the dough
+        self.first_pass = True  # the clean pin and the loose, moulded material
         b, g, r = (int(round(c)) for c in self.material.color_bgr)
         self._albedo = (b, g, r)
         self.robot = WidowX250s()
@@ -224,9 +224,9 @@ class SimWorld:
             rng=self._rng,
             z_ee_end=stroke.end[2],
             speed_m_s=_roll_speed(stroke, motion),
-            pin_coated=self.pin_coated,
+            first_pass=self.first_pass,
         )
-        self.pin_coated = self.pin_coated or result.touched
+        self.first_pass = self.first_pass and not result.touched
         self.clock += motion.cycle_s
         self.last_force_n = result.press_force_n
         return RollResult(

@@ -67,6 +67,7 @@ FIT_FIELDS: dict[str, tuple[str, ...]] = {
 BOUNDS: dict[str, tuple[float, float]] = {
     "flow_stress_pa": (0.5e3, 100.0e3),
     "rolling_stress_factor": (1.0, 8.0),
+    "compaction_factor": (1.0, 16.0),
     "sink_slope": (0.02, 0.6),
     "bow_wave": (0.1, 0.8),
     "back_flow": (0.0, 0.6),
