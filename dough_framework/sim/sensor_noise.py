@@ -193,9 +193,9 @@ def _uint32_words(rng: np.random.Generator, count: int) -> np.ndarray:
         out[first:] = raw[:rest]
     else:
         out = raw
-    state = bits.state
-    state["has_uint32"], state["uinteger"] = (1, int(raw[-1])) if rest % 2 else (0, 0)
-    bits.state = state
+    after = dict(bits.state)
+    after["has_uint32"], after["uinteger"] = (1, int(raw[-1])) if rest % 2 else (0, 0)
+    bits.state = after
     return out
 
 
