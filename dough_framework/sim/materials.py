@@ -65,9 +65,9 @@ class MaterialParams:
     #: While rolling, the dough resists this many times more than under the slow press
     #: at S (a viscoplastic dough is stiffer at the higher strain rate of a roll).
     rolling_stress_factor: float = 1.0
-    #: Once the pin has passed over the material (from its second stroke on), every
-    #: stress (press and roll) is this many times higher: a moulded kinetic sand is
-    #: loose, a rolled one compacted (1: no change).
+    #: Once the pin has passed over the material (every stroke after the first one that
+    #: touched it), every stress (press and roll) is this many times higher: a moulded
+    #: kinetic sand is loose, a rolled one compacted (1: no change).
     compaction_factor: float = 1.0
     #: While rolling, the pin sinks at most this much per unit of travel: the dough
     #: flows away at a finite rate, so a pin leaving the dough glides off its edge.
