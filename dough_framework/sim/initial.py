@@ -60,6 +60,14 @@ def _profile(r: np.ndarray, radius: float, height: float, edge: float) -> np.nda
     return out
 
 
+def _cells_within(centre: float, reach: float, cell: float, n: int) -> tuple[int, int]:
+    """The cells ``[first, last)`` of a row of ``n`` (centres at ``k * cell``) that
+    reach within ``reach`` of ``centre``, with a cell's margin."""
+    first = int(np.floor((centre - reach) / cell)) - 1
+    last = int(np.ceil((centre + reach) / cell)) + 2
+    return min(max(first, 0), n), min(max(last, 0), n)
+
+
 def moulded_cylinder(
     grid_size_m: float,
     cell: float,
@@ -95,9 +103,14 @@ def moulded_cylinder(
     if shape.tilt_sigma_m > 0.0:
         tilt[:2] += (tilt_rng or rng.spawn(1)[0]).normal(0.0, shape.tilt_sigma_m, 2)
 
+    # the rim reaches at most this far from the centre: the cells beyond it stay bare,
+    # so only the box around it is sampled (7 % of the default 240 mm grid)
+    reach = radius + float(np.hypot(modes[:, 0], modes[:, 1]).sum())
+    i0, i1 = _cells_within(cy - origin[1], reach, cell, n)
+    j0, j1 = _cells_within(cx - origin[0], reach, cell, n)
     sub = (np.arange(n * _SUPERSAMPLE) + 0.5) / _SUPERSAMPLE - 0.5
-    xs = origin[0] + sub * cell - cx
-    ys = origin[1] + sub * cell - cy
+    xs = origin[0] + sub[j0 * _SUPERSAMPLE : j1 * _SUPERSAMPLE] * cell - cx
+    ys = origin[1] + sub[i0 * _SUPERSAMPLE : i1 * _SUPERSAMPLE] * cell - cy
     xx, yy = np.meshgrid(xs, ys)
     r = np.hypot(xx, yy)
     phi = np.arctan2(yy, xx)
@@ -106,6 +119,7 @@ def moulded_cylinder(
     )
     top = height + (tilt[0] * xx + tilt[1] * yy) / radius + tilt[2] * (1 - (r / radius) ** 2)
     fine = _profile(r * radius / rim, radius, height, edge) * (np.maximum(top, 0.0) / height)
-    h = fine.reshape(n, _SUPERSAMPLE, n, _SUPERSAMPLE).mean(axis=(1, 3))
+    h = np.zeros((n, n))
+    h[i0:i1, j0:j1] = fine.reshape(i1 - i0, _SUPERSAMPLE, j1 - j0, _SUPERSAMPLE).mean(axis=(1, 3))
     relax(h, cell, wall_angle_deg, max_sweeps=200, tol=1e-7)
     return HeightField(h, cell, origin)
