@@ -11,8 +11,8 @@ numpy and scipy do it without importing open3d (0.7 s) into every run.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from dough_framework.perception.neighbours import distances
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.types import BoolArray, FloatArray
 
@@ -57,7 +57,7 @@ def inliers(points: FloatArray, neighbors: int, std_ratio: float) -> BoolArray:
     """Statistical outlier test: a point is kept when the mean distance to its
     ``neighbors`` nearest points (itself included) is positive and below the mean of
     those means plus ``std_ratio`` standard deviations (Bessel-corrected)."""
-    dist, _ = cKDTree(points).query(points, k=neighbors)
+    dist = distances(points, points, neighbors)
     total = np.zeros(len(points))
     for k in range(neighbors):  # nearest first, one term at a time
         total = total + dist[:, k]

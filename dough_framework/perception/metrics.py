@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from dough_framework.errors import PerceptionError
 from dough_framework.perception.polygons import rasterize
@@ -78,12 +77,12 @@ def disc_points(outline: FloatArray, spacing: float) -> FloatArray:
     return np.column_stack([origin[0] + j * spacing, origin[1] + i * spacing, np.zeros(len(i))])
 
 
-def chamfer(a: FloatArray, b: FloatArray, tree_b: cKDTree | None = None) -> float:
+def chamfer(a: FloatArray, b: FloatArray) -> float:
     """Symmetric Chamfer distance (metres): half the sum of the mean distance from each
     point of one set to the nearest point of the other."""
+    from dough_framework.perception.neighbours import distances  # numba: 0.5 s to import
+
     if len(a) == 0 or len(b) == 0:
         raise PerceptionError("Chamfer distance needs two non-empty point sets")
-    tb = tree_b if tree_b is not None else cKDTree(b)
-    d_ab, _ = tb.query(a)
-    d_ba, _ = cKDTree(a, balanced_tree=False, compact_nodes=False).query(b)
+    d_ab, d_ba = distances(b, a)[:, 0], distances(a, b)[:, 0]
     return 0.5 * (float(np.mean(d_ab)) + float(np.mean(d_ba)))

@@ -9,7 +9,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.perception import metrics
@@ -41,7 +40,6 @@ class _TargetCache:
     size: int
     grid: BoolArray
     disc: FloatArray
-    tree: cKDTree
 
 
 class Perception:
@@ -186,7 +184,7 @@ class Perception:
             iou=iou_metric if p.iou_mode == "metric" else iou_px,
             iou_px=iou_px,
             max_height=metrics.max_height(obs.cloud) if has_cloud else math.nan,
-            chamfer=metrics.chamfer(obs.cloud, cache.disc, cache.tree) if has_cloud else math.nan,
+            chamfer=metrics.chamfer(obs.cloud, cache.disc) if has_cloud else math.nan,
             dough_area_m2=obs.fragment_areas_m2[0] if obs.fragment_areas_m2 else 0.0,
             n_fragments=obs.n_fragments,
         )
@@ -202,7 +200,6 @@ class Perception:
                 size=size,
                 grid=rasterize(target.outline, origin, p.iou_cell_m, size),
                 disc=disc,
-                tree=cKDTree(disc),
             )
         return self._cache
 

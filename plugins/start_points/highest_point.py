@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
@@ -32,10 +31,12 @@ class HighestPointParams(Params):
 
 def smoothed_heights(cloud: FloatArray, neighbours: int) -> FloatArray:
     """Median z of each point's ``neighbours`` nearest points in xy."""
+    from dough_framework.perception.neighbours import nearest  # numba: 0.5 s to import
+
     k = min(neighbours, len(cloud))
     if k == 1:
         return np.asarray(cloud[:, 2].copy())
-    _, idx = cKDTree(cloud[:, :2]).query(cloud[:, :2], k=k)
+    _, idx = nearest(cloud[:, :2], cloud[:, :2], k)
     return np.asarray(np.median(cloud[idx, 2], axis=1))
 
 

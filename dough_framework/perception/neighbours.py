@@ -1,0 +1,128 @@
+"""Exact k nearest neighbours of small point sets, compiled with numba.
+
+:func:`distances` and :func:`nearest` return what ``cKDTree(points).query(queries, k)``
+returns, bit for bit: squared distances summed coordinate by coordinate (as cKDTree
+does), then the square root. The search bins the points on an xy grid and visits cells
+outward from each query, which for one frame's cloud (hundreds of points, neighbours
+close by) costs a third to a half of building and querying a tree. When the k-th and
+(k+1)-th nearest distances of some query tie, which neighbour cKDTree returns depends
+on its tree, so :func:`nearest` then hands the query to cKDTree itself.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+from scipy.spatial import cKDTree
+
+from dough_framework.errors import PerceptionError
+from dough_framework.types import FloatArray
+
+#: Points per grid cell, on average over the cloud's xy bounding box.
+CELL_POINTS = 2.0
+
+
+@njit(cache=True)
+def _sq(q: FloatArray, p: FloatArray) -> float:  # pragma: no cover (compiled)
+    s = 0.0
+    for d in range(q.shape[0]):
+        u = q[d] - p[d]
+        s += u * u
+    return s
+
+
+@njit(cache=True)
+def _grid(
+    queries: FloatArray, points: FloatArray, k: int, cell: float
+) -> tuple[FloatArray, npt.NDArray[np.int64], bool]:  # pragma: no cover (compiled)
+    """Squared distances and indices of the k nearest points of every query, nearest
+    first, and whether some query's k-th and (k+1)-th nearest distances tie. The
+    points are binned on an xy grid of ``cell``; each query visits rings of cells
+    outward until no unvisited point can be nearer."""
+    n, m = points.shape[0], queries.shape[0]
+    x0, y0 = points[:, 0].min(), points[:, 1].min()
+    nx = int((points[:, 0].max() - x0) / cell) + 1
+    ny = int((points[:, 1].max() - y0) / cell) + 1
+    ids = np.empty(n, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for i in range(n):
+        ix = min(int((points[i, 0] - x0) / cell), nx - 1)
+        iy = min(int((points[i, 1] - y0) / cell), ny - 1)
+        ids[i] = iy * nx + ix
+        start[ids[i] + 1] += 1
+    start = np.cumsum(start)
+    members = np.argsort(ids, kind="mergesort")
+    keep = min(k + 1, n)  # one more than k: a tie at the k-th shows
+    out_d = np.empty((m, k))
+    out_i = np.empty((m, k), dtype=np.int64)
+    best_d = np.empty(keep)
+    best_i = np.empty(keep, dtype=np.int64)
+    tied = False
+    for j in range(m):
+        q = queries[j]
+        qx = int(np.floor((q[0] - x0) / cell))
+        qy = int(np.floor((q[1] - y0) / cell))
+        best_d[:] = np.inf
+        count = 0
+        r = 0
+        while True:
+            for gy in range(max(qy - r, 0), min(qy + r, ny - 1) + 1):
+                edge = gy == qy - r or gy == qy + r
+                step = 1 if edge else 2 * r
+                for gx in range(qx - r, qx + r + 1, max(step, 1)):
+                    if gx < 0 or gx >= nx:
+                        continue
+                    g = gy * nx + gx
+                    for s in range(start[g], start[g + 1]):
+                        c = members[s]
+                        d2 = _sq(q, points[c])
+                        if count < keep or d2 < best_d[keep - 1]:
+                            pos = min(count, keep - 1)
+                            while pos > 0 and best_d[pos - 1] > d2:
+                                best_d[pos] = best_d[pos - 1]
+                                best_i[pos] = best_i[pos - 1]
+                                pos -= 1
+                            best_d[pos] = d2
+                            best_i[pos] = c
+                            count = min(count + 1, keep)
+            covered = qx - r <= 0 and qy - r <= 0 and qx + r >= nx - 1 and qy + r >= ny - 1
+            reach = r * cell * (1.0 - 1e-9)  # unvisited points lie at least this far in x or y
+            if covered or (count == keep and best_d[keep - 1] < reach * reach):
+                break
+            r += 1
+        if keep > k and best_d[k] == best_d[k - 1]:
+            tied = True
+        out_d[j] = best_d[:k]
+        out_i[j] = best_i[:k]
+    return out_d, out_i, tied
+
+
+def _search(
+    points: FloatArray, queries: FloatArray, k: int
+) -> tuple[FloatArray, npt.NDArray[np.int64], bool]:
+    if not 1 <= k <= len(points):
+        raise PerceptionError(f"cannot find {k} nearest of {len(points)} points")
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    wx, wy = np.ptp(pts[:, 0]), np.ptp(pts[:, 1])
+    cell = max(math.sqrt(wx * wy * CELL_POINTS / len(pts)), max(wx, wy) / len(pts), 1e-9)
+    return _grid(np.ascontiguousarray(queries, dtype=np.float64), pts, k, cell)
+
+
+def distances(points: FloatArray, queries: FloatArray, k: int = 1) -> FloatArray:
+    """Distances ``(M, k)`` from each of ``queries`` to its ``k`` nearest ``points``
+    (both ``(N, D)``, D >= 2), nearest first: cKDTree's."""
+    return np.sqrt(_search(points, queries, k)[0])
+
+
+def nearest(
+    points: FloatArray, queries: FloatArray, k: int = 1
+) -> tuple[FloatArray, npt.NDArray[np.int64]]:
+    """:func:`distances` and the indices ``(M, k)`` of those points: cKDTree's."""
+    d2, idx, tied = _search(points, queries, k)
+    if tied:
+        dist, found = cKDTree(points).query(queries, k=k)
+        return dist.reshape(len(queries), k), found.reshape(len(queries), k)
+    return np.sqrt(d2), idx

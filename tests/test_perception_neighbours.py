@@ -1,0 +1,39 @@
+"""The compiled nearest-neighbour search returns cKDTree's distances and neighbours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dough_framework.errors import PerceptionError
+from dough_framework.perception.neighbours import distances, nearest
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_same_as_ckdtree_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    dim, n, k = 2 + seed % 2, int(rng.integers(1, 400)), int(rng.integers(1, 25))
+    k = min(k, n)
+    points = rng.normal(size=(n, dim)) * rng.uniform(0.001, 1.0, dim)
+    queries = np.concatenate([points, 3 * rng.normal(size=(50, dim))])
+    want_d, want_i = cKDTree(points).query(queries, k=k)
+    got_d, got_i = nearest(points, queries, k)
+    np.testing.assert_array_equal(got_d, want_d.reshape(got_d.shape))
+    np.testing.assert_array_equal(got_i, want_i.reshape(got_i.shape))
+    np.testing.assert_array_equal(distances(points, queries, k), got_d)
+
+
+def test_ties_give_ckdtree_neighbours() -> None:
+    grid = np.stack(np.meshgrid(np.arange(12.0), np.arange(9.0)), axis=-1).reshape(-1, 2)
+    queries = grid + 0.5  # four equidistant lattice points around each
+    for k in (1, 4, 9):
+        want_d, want_i = cKDTree(grid).query(queries, k=k)
+        got_d, got_i = nearest(grid, queries, k)
+        np.testing.assert_array_equal(got_d, want_d.reshape(got_d.shape))
+        np.testing.assert_array_equal(got_i, want_i.reshape(got_i.shape))
+
+
+def test_too_few_points_is_refused() -> None:
+    with pytest.raises(PerceptionError, match="cannot find 3 nearest of 2 points"):
+        distances(np.zeros((2, 3)), np.zeros((1, 3)), 3)
