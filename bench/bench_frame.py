@@ -52,14 +52,16 @@ class _KeepFrames:
 
 
 def import_baseline(rev: str, folder: Path, package: str, modules: list[str]) -> dict[str, Any]:
-    """REV's ``package.module`` for each of ``modules``, imported into this process
-    under their usual names (what they import of each other is REV's too; everything
-    else this tree's), then this tree's put back; name -> REV's module."""
+    """REV's ``package.module`` for each of ``modules`` that REV has, imported into this
+    process under their usual names (what they import of each other is REV's too;
+    everything else this tree's), then this tree's put back; name -> REV's module."""
     pkg = importlib.import_module(package)
+    theirs = baseline_tree(rev, folder).joinpath(*package.split("."))
+    modules = [m for m in modules if (theirs / f"{m}.py").exists()]
     names = [f"{package}.{m}" for m in modules]
     ours = {n: sys.modules.pop(n) for n in names if n in sys.modules}
     search = list(pkg.__path__)
-    pkg.__path__[:] = [str(baseline_tree(rev, folder).joinpath(*package.split(".")))]
+    pkg.__path__[:] = [str(theirs)]
     try:
         return {m: importlib.import_module(n) for m, n in zip(modules, names, strict=True)}
     finally:
