@@ -6,7 +6,9 @@ does), then the square root. The search bins the points on an xy grid and visits
 outward from each query, which for one frame's cloud (hundreds of points, neighbours
 close by) costs a third to a half of building and querying a tree. When the k-th and
 (k+1)-th nearest distances of some query tie, which neighbour cKDTree returns depends
-on its tree, so :func:`nearest` then hands the query to cKDTree itself.
+on its tree, so :func:`nearest` then hands the query to cKDTree itself. Points equally
+near inside the k may come in another order than cKDTree's (the callers take means and
+medians).
 """
 
 from __future__ import annotations
@@ -120,7 +122,8 @@ def distances(points: FloatArray, queries: FloatArray, k: int = 1) -> FloatArray
 def nearest(
     points: FloatArray, queries: FloatArray, k: int = 1
 ) -> tuple[FloatArray, npt.NDArray[np.int64]]:
-    """:func:`distances` and the indices ``(M, k)`` of those points: cKDTree's."""
+    """:func:`distances` and the indices ``(M, k)`` of those points: cKDTree's (up to
+    the order of equally near points)."""
     d2, idx, tied = _search(points, queries, k)
     if tied:
         dist, found = cKDTree(points).query(queries, k=k)
