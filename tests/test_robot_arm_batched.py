@@ -19,7 +19,7 @@ from dough_framework.robot.arm import (
     MotionTiming,
     Unreachable,
     WidowX250s,
-    _closed_form,
+    _closed_forms,
     _wrap,
     ee_yaw,
     plan_stroke,
@@ -38,8 +38,8 @@ class ReferenceArm(WidowX250s):
         return pose
 
     def candidates(self, pose: FloatArray, seed_joints: FloatArray | None) -> list[FloatArray]:
-        solutions, reason = _closed_form(pose)
-        if not solutions:
+        solutions, _, (reason,) = _closed_forms(pose[None])
+        if reason:
             raise Unreachable(reason)
         inside = [q for q in solutions if not self.limit_violation(q)]
         if not inside:

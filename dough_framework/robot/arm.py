@@ -102,13 +102,16 @@ class Unreachable(DoughError):
     """A pose or a stroke the arm cannot execute (out of reach, joint or speed limit)."""
 
 
-def _rot(axis: int, angle: float) -> FloatArray:
-    c, s = math.cos(angle), math.sin(angle)
-    if axis == 0:
-        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    if axis == 1:
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _rots(axis: int, angles: list[float]) -> FloatArray:
+    """Rotations (n, 3, 3) about the base y (``axis`` 1) or z axis (2) by ``angles``."""
+    out: list[float] = []  # flat: numpy reads a flat list several times faster
+    for angle in angles:
+        c, s = math.cos(angle), math.sin(angle)
+        if axis == 1:
+            out += (c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c)
+        else:
+            out += (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+    return np.array(out).reshape(-1, 3, 3)
 
 
 def _wrap(angle: float) -> float:
@@ -118,9 +121,19 @@ def _wrap(angle: float) -> float:
 
 def pose_for(x: float, y: float, z_ee: float, yaw: float) -> FloatArray:
     """The 4x4 ``ee_gripper`` pose pointing down (pitch pi/2) with heading ``yaw``."""
+    return _pose(x, y, z_ee, _down(yaw))
+
+
+def _down(yaw: float) -> FloatArray:
+    """The rotation of :func:`pose_for`."""
+    rotation: FloatArray = (_rots(2, [yaw]) @ _rots(1, [math.pi / 2.0]))[0]
+    return rotation
+
+
+def _pose(x: float, y: float, z: float, rotation: FloatArray) -> FloatArray:
     pose = np.eye(4)
-    pose[:3, :3] = _rot(2, yaw) @ _rot(1, math.pi / 2.0)
-    pose[:3, 3] = (x, y, z_ee)
+    pose[:3, :3] = rotation
+    pose[:3, 3] = (x, y, z)
     return pose
 
 
@@ -226,20 +239,25 @@ class WidowX250s:
     def candidates(self, pose: FloatArray, seed_joints: FloatArray | None) -> list[FloatArray]:
         """Closed-form solutions inside the joint limits, best first; raises
         :class:`Unreachable` when there is none."""
-        solutions, reason = _closed_form(pose)
-        if not solutions:
-            raise Unreachable(reason)
-        stacked = np.array(solutions)
+        return _best_first(self.reachable(np.asarray(pose)[None])[0], seed_joints)
+
+    def reachable(self, poses: FloatArray) -> list[tuple[FloatArray, str]]:
+        """Per pose of a stack (n, 4, 4): its closed-form solutions inside the joint
+        limits (rows, in preference order) and, when there is none, why not."""
+        solutions, ends, reasons = _closed_forms(poses)
         within = np.all(
-            (self.lower - _TOL_LIMIT <= stacked) & (stacked <= self.upper + _TOL_LIMIT), axis=1
+            (self.lower - _TOL_LIMIT <= solutions) & (solutions <= self.upper + _TOL_LIMIT),
+            axis=1,
         )
-        inside = [q for q, ok in zip(solutions, within, strict=True) if ok]
-        if not inside:
-            raise Unreachable(self.limit_violation(solutions[0]))
-        if seed_joints is not None:
-            seed = np.asarray(seed_joints, dtype=np.float64)
-            inside.sort(key=lambda q: float(np.abs(q - seed).max()))
-        return inside
+        out = []
+        end = 0
+        for pose_end, reason in zip(ends, reasons, strict=True):
+            start, end = end, pose_end
+            inside = solutions[start:end][within[start:end]]
+            if not reason and not len(inside):
+                reason = self.limit_violation(solutions[start])
+            out.append((inside, reason))
+        return out
 
     def _residual_ok(self, joints: FloatArray, target: FloatArray) -> bool:
         return bool(_residuals_ok(self.fk(joints)[None], target[None])[0])
@@ -251,6 +269,19 @@ class WidowX250s:
         if key not in self._ready:
             self._ready[key] = self.ik(pose)
         return self._ready[key].copy()
+
+
+def _best_first(found: tuple[FloatArray, str], seed_joints: FloatArray | None) -> list[FloatArray]:
+    """The solutions of :meth:`WidowX250s.reachable` for one pose, nearest to
+    ``seed_joints`` first (the largest joint difference; ties keep their order); raises
+    :class:`Unreachable` when there is none."""
+    inside, reason = found
+    if reason:
+        raise Unreachable(reason)
+    if seed_joints is not None:
+        seed = np.asarray(seed_joints, dtype=np.float64)
+        inside = inside[np.argsort(np.abs(inside - seed).max(axis=1), kind="stable")]
+    return list(inside)
 
 
 def _residuals_ok(reached: FloatArray, target: FloatArray) -> FloatArray:
@@ -268,11 +299,34 @@ def _wrap_all(q: FloatArray) -> FloatArray:
     return wrapped
 
 
-def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
-    """All closed-form solutions (up to eight), in preference order, and, when there is
-    none, why not."""
-    rotation = pose[:3, :3]
-    wrist = pose[:3, 3] - _WRIST_TO_EE * rotation[:, 0]
+def _closed_forms(poses: FloatArray) -> tuple[FloatArray, list[int], list[str]]:
+    """The closed-form solutions of a stack of poses (n, 4, 4): all of them, pose by
+    pose (up to eight rows each, in preference order), where each pose's rows end and,
+    for a pose with none, why not ('' for the others)."""
+    arms_of, reasons = zip(*(_arm_solutions(rows) for rows in poses[:, :3].tolist()), strict=True)
+    arms = [a for four in arms_of for a in four]  # four per pose that the arm reaches
+    if not arms:
+        return np.empty((0, 6)), [0] * len(poses), list(reasons)
+    # The forearm frames and the wrist rotations in two batched products (the same BLAS
+    # product for every matrix as one at a time, so the same bits).
+    forearms = _rots(2, [a[0] for a in arms]) @ _rots(1, [a[1] + a[2] for a in arms])
+    reached = poses[[not reason for reason in reasons]]
+    wrists = forearms.reshape(-1, 4, 3, 3).transpose(0, 1, 3, 2) @ reached[:, None, :3, :3]
+    rotations = iter(wrists.reshape(-1, 3, 3).tolist())
+    solutions: list[float] = []  # flat, six per solution
+    ends = []
+    for four in arms_of:
+        for a in four:
+            for w in _wrist_xyx(next(rotations)):
+                solutions += (*a, *w)
+        ends.append(len(solutions) // 6)
+    return _wrap_all(np.array(solutions).reshape(-1, 6)), ends, list(reasons)
+
+
+def _arm_solutions(rows: list[list[float]]) -> tuple[list[tuple[float, float, float]], str]:
+    """The four (waist, shoulder, elbow) solutions for a pose (its top three rows), in
+    preference order, or none and why not."""
+    wrist = [row[3] - _WRIST_TO_EE * row[0] for row in rows]
     radial = math.hypot(wrist[0], wrist[1])
     rise = wrist[2] - _SHOULDER_Z
     reach = math.hypot(radial, rise)
@@ -288,26 +342,22 @@ def _closed_form(pose: FloatArray) -> tuple[list[FloatArray], str]:
             f"no closer than {abs(_L1 - _FOREARM):.3f} m"
         )
     waist = math.atan2(wrist[1], wrist[0])
-    solutions: list[list[float]] = []
+    arms = []
     for waist_angle, direction in ((waist, 1.0), (_wrap(waist + math.pi), -1.0)):
         beta = math.atan2(rise, direction * radial)
         for bend in (math.acos(cos_bend), -math.acos(cos_bend)):
             kappa = math.atan2(_FOREARM * math.sin(bend), _L1 + _FOREARM * math.cos(bend))
-            shoulder = _PHI_UPPER - (beta + kappa)
-            elbow = bend - _PHI_UPPER
-            forearm = _rot(2, waist_angle) @ _rot(1, shoulder + elbow)
-            for wrist_angles in _wrist_xyx(forearm.T @ rotation):
-                solutions.append([waist_angle, shoulder, elbow, *wrist_angles])
-    return list(_wrap_all(np.array(solutions))), ""
+            arms.append((waist_angle, _PHI_UPPER - (beta + kappa), bend - _PHI_UPPER))
+    return arms, ""
 
 
-def _wrist_xyx(rotation: FloatArray) -> list[tuple[float, float, float]]:
-    """Both (roll, pitch, roll) decompositions Rx(a) Ry(b) Rx(c) of a rotation."""
-    b = math.acos(max(-1.0, min(1.0, float(rotation[0, 0]))))
+def _wrist_xyx(rotation: list[list[float]]) -> list[tuple[float, float, float]]:
+    """Both (roll, pitch, roll) decompositions Rx(a) Ry(b) Rx(c) of a rotation (rows)."""
+    b = math.acos(max(-1.0, min(1.0, rotation[0][0])))
     if math.sin(b) < 1e-9:  # wrist singularity: only a + c is defined
-        return [(0.0, b, math.atan2(float(rotation[2, 1]), float(rotation[1, 1])))]
-    a = math.atan2(float(rotation[1, 0]), -float(rotation[2, 0]))
-    c = math.atan2(float(rotation[0, 1]), float(rotation[0, 2]))
+        return [(0.0, b, math.atan2(rotation[2][1], rotation[1][1]))]
+    a = math.atan2(rotation[1][0], -rotation[2][0])
+    c = math.atan2(rotation[0][1], rotation[0][2])
     return [(a, b, c), (a + math.pi, -b, c + math.pi)]
 
 
@@ -402,21 +452,21 @@ def stroke_waypoints(
     ``yaw`` overrides the end-effector yaw (default :func:`ee_yaw`); the pin is
     symmetric, so yaw and yaw + pi roll the same line.
     """
-    heading = ee_yaw(stroke) if yaw is None else yaw
+    down = _down(ee_yaw(stroke) if yaw is None else yaw)
     sx, sy, sz = stroke.start
     ex, ey, ez = stroke.end
     length = math.hypot(ex - sx, ey - sy)
     steps = max(1, math.ceil(length / timing.roll_step_m))
     waypoints = [
-        Waypoint("approach", pose_for(sx, sy, timing.z_above, heading), timing.approach_s),
-        Waypoint("touch", pose_for(sx, sy, sz, heading), timing.descend_s),
-        Waypoint("wait", pose_for(sx, sy, sz, heading), timing.wait_s),
+        Waypoint("approach", _pose(sx, sy, timing.z_above, down), timing.approach_s),
+        Waypoint("touch", _pose(sx, sy, sz, down), timing.descend_s),
+        Waypoint("wait", _pose(sx, sy, sz, down), timing.wait_s),
     ]
     for k in range(1, steps + 1):
         f = k / steps
-        pose = pose_for(sx + f * (ex - sx), sy + f * (ey - sy), sz + f * (ez - sz), heading)
+        pose = _pose(sx + f * (ex - sx), sy + f * (ey - sy), sz + f * (ez - sz), down)
         waypoints.append(Waypoint("roll", pose, timing.roll_s / steps))
-    waypoints.append(Waypoint("lift", pose_for(ex, ey, timing.z_above, heading), timing.lift_s))
+    waypoints.append(Waypoint("lift", _pose(ex, ey, timing.z_above, down), timing.lift_s))
     waypoints.append(Waypoint("ready", ready_pose(timing), timing.ready_s))
     return waypoints
 
@@ -446,7 +496,9 @@ def plan_stroke(
     ready = arm.ready_joints(ready_pose(timing))
     start = ready if start_joints is None else np.asarray(start_joints, dtype=np.float64)
     yaws = [_wrap(ee_yaw(stroke)), _wrap(ee_yaw(stroke) + math.pi)]
-    yaws.sort(key=lambda yaw: _wrist_rate(arm, stroke, timing, yaw, start, ready))
+    rates = _wrist_rates(arm, stroke, timing, yaws, start, ready)
+    if rates[1] < rates[0]:  # a stable sort by rate
+        yaws.reverse()
     try:
         return _solve(arm, stroke_waypoints(stroke, timing, yaws[0]), start, timing)
     except Unreachable as first:
@@ -456,29 +508,34 @@ def plan_stroke(
             raise first from None
 
 
-def _wrist_rate(
+def _wrist_rates(
     arm: WidowX250s,
     stroke: Stroke,
     timing: MotionTiming,
-    yaw: float,
+    yaws: list[float],
     start: FloatArray,
     ready: FloatArray,
-) -> float:
-    """Fastest joint rate (rad/s) of the approach and return segments with this yaw, from
+) -> list[float]:
+    """Per yaw the fastest joint rate (rad/s) of the approach and return segments, from
     the closed-form solutions alone (inf when either end is out of reach)."""
-    try:
-        above_s = arm.candidates(
-            pose_for(stroke.start[0], stroke.start[1], timing.z_above, yaw), start
-        )[0]
-        above_e = arm.candidates(
-            pose_for(stroke.end[0], stroke.end[1], timing.z_above, yaw), above_s
-        )[0]
-    except Unreachable:
-        return math.inf
-    return max(
-        float(np.abs(above_s - start).max()) / timing.approach_s,
-        float(np.abs(ready - above_e).max()) / timing.ready_s,
-    )
+    above = [(x, y, timing.z_above) for x, y, _ in (stroke.start, stroke.end)]
+    downs = [_down(yaw) for yaw in yaws]
+    found = arm.reachable(np.array([_pose(*p, down) for down in downs for p in above]))
+    rates = []
+    for at_s, at_e in zip(found[::2], found[1::2], strict=True):
+        try:
+            above_s = _best_first(at_s, start)[0]
+            above_e = _best_first(at_e, above_s)[0]
+        except Unreachable:
+            rates.append(math.inf)
+            continue
+        rates.append(
+            max(
+                float(np.abs(above_s - start).max()) / timing.approach_s,
+                float(np.abs(ready - above_e).max()) / timing.ready_s,
+            )
+        )
+    return rates
 
 
 def _solve(
@@ -487,14 +544,14 @@ def _solve(
     """The joints of every waypoint: the best closed-form candidate of each, checked by
     forward kinematics in one batch; where a candidate misses (or anything fails), the
     same as :meth:`WidowX250s.ik` waypoint by waypoint."""
-    try:
-        motion = _solve_each(arm, waypoints, start, timing, polish=False)
-    except Exception:  # the waypoint-by-waypoint path raises the error as it always did
-        return _solve_each(arm, waypoints, start, timing, polish=True)
     targets = np.array([w.pose for w in waypoints])
+    try:
+        motion = _solve_each(arm, waypoints, start, timing, arm.reachable(targets))
+    except Exception:  # the waypoint-by-waypoint path raises the error as it always did
+        return _solve_each(arm, waypoints, start, timing, None)
     if np.all(_residuals_ok(arm.fk_many(motion.joints), targets)):
         return motion
-    return _solve_each(arm, waypoints, start, timing, polish=True)
+    return _solve_each(arm, waypoints, start, timing, None)
 
 
 def _solve_each(
@@ -502,10 +559,10 @@ def _solve_each(
     waypoints: list[Waypoint],
     start: FloatArray,
     timing: MotionTiming,
-    polish: bool,
+    found: list[tuple[FloatArray, str]] | None,
 ) -> StrokeMotion:
-    """Waypoint by waypoint: ``arm.ik`` (``polish``), or the first closed-form candidate
-    unchecked."""
+    """Waypoint by waypoint: the best of the waypoint's ``found`` closed-form solutions
+    (:meth:`WidowX250s.reachable`) unchecked, or without them ``arm.ik``."""
     joints = np.empty((len(waypoints), 6))
     durations = np.empty(len(waypoints))
     previous = start
@@ -513,10 +570,10 @@ def _solve_each(
         try:
             if k > 0 and np.array_equal(waypoint.pose, waypoints[k - 1].pose):
                 q = previous
-            elif polish:
+            elif found is None:
                 q = arm.ik(waypoint.pose, seed_joints=previous)
             else:
-                q = arm.candidates(waypoint.pose, previous)[0]
+                q = _best_first(found[k], previous)[0]
         except Unreachable as error:
             x, y, z = waypoint.pose[:3, 3]
             raise Unreachable(
