@@ -96,6 +96,7 @@ _PHI_UPPER = math.atan2(_UPPER_ARM[1], _UPPER_ARM[0])
 _TOL_ORIENTATION = 1e-6  # rad
 _TOL_POSITION = 1e-6  # m
 _TOL_LIMIT = 1e-9  # rad
+_REMEMBERED = 64  # poses whose closed-form solutions the arm keeps: a few strokes'
 
 
 class Unreachable(DoughError):
@@ -176,6 +177,7 @@ class WidowX250s:
         self.upper = np.radians([hi for _, hi in JOINT_LIMITS_DEG])
         self.velocity_limit = VELOCITY_LIMIT
         self._ready: dict[bytes, FloatArray] = {}
+        self._found: dict[bytes, tuple[FloatArray, str]] = {}  # oldest first
 
     def fk(self, joints: FloatArray | list[float]) -> FloatArray:
         """Pose of ``ee_gripper`` in ``base_link`` for six joint angles."""
@@ -191,15 +193,16 @@ class WidowX250s:
         q = np.asarray(joints, dtype=np.float64)
         eye = np.eye(3)
         poses: FloatArray = np.broadcast_to(self.home, (len(q), 4, 4)).copy()
+        factor = np.zeros_like(poses)  # its bottom row stays (0, 0, 0, 1)
+        factor[:, 3, 3] = 1.0
         for j in range(5, -1, -1):
             theta = q[:, j, None]
             s, c = np.sin(theta)[:, :, None], np.cos(theta)[:, :, None]
-            factor = np.zeros_like(poses)
-            factor[:, :3, :3] = eye + s * _W[j] + (1.0 - c) * _W2[j]
+            versine = 1.0 - c
+            factor[:, :3, :3] = eye + s * _W[j] + versine * _W2[j]
             factor[:, :3, 3] = (
-                theta * self.slist[3:, j] + (1.0 - c[:, 0]) * _WV[j] + (theta - s[:, 0]) * _W2V[j]
+                theta * self.slist[3:, j] + versine[:, 0] * _WV[j] + (theta - s[:, 0]) * _W2V[j]
             )
-            factor[:, 3, 3] = 1.0
             poses = factor @ poses
         return poses
 
@@ -243,7 +246,25 @@ class WidowX250s:
 
     def reachable(self, poses: FloatArray) -> list[tuple[FloatArray, str]]:
         """Per pose of a stack (n, 4, 4): its closed-form solutions inside the joint
-        limits (rows, in preference order) and, when there is none, why not."""
+        limits (read-only rows, in preference order) and, when there is none, why not.
+
+        The answers for the last poses asked are remembered: a roll asks for its
+        approach and lift poses twice and for the ready pose every time."""
+        poses = np.asarray(poses, dtype=np.float64)
+        keys = [pose.tobytes() for pose in poses]
+        new: dict[bytes, int] = {}
+        for k, key in enumerate(keys):
+            if key not in self._found:
+                new.setdefault(key, k)
+        if new:
+            self._found.update(zip(new, self._solve_closed(poses[list(new.values())]), strict=True))
+        out = [self._found[key] for key in keys]
+        for key in list(self._found)[: max(len(self._found) - _REMEMBERED, 0)]:
+            del self._found[key]
+        return out
+
+    def _solve_closed(self, poses: FloatArray) -> list[tuple[FloatArray, str]]:
+        """:meth:`reachable` without remembering."""
         solutions, ends, reasons = _closed_forms(poses)
         within = np.all(
             (self.lower - _TOL_LIMIT <= solutions) & (solutions <= self.upper + _TOL_LIMIT),
@@ -254,6 +275,7 @@ class WidowX250s:
         for pose_end, reason in zip(ends, reasons, strict=True):
             start, end = end, pose_end
             inside = solutions[start:end][within[start:end]]
+            inside.flags.writeable = False
             if not reason and not len(inside):
                 reason = self.limit_violation(solutions[start])
             out.append((inside, reason))
@@ -278,10 +300,10 @@ def _best_first(found: tuple[FloatArray, str], seed_joints: FloatArray | None) -
     inside, reason = found
     if reason:
         raise Unreachable(reason)
-    if seed_joints is not None:
-        seed = np.asarray(seed_joints, dtype=np.float64)
-        inside = inside[np.argsort(np.abs(inside - seed).max(axis=1), kind="stable")]
-    return list(inside)
+    if seed_joints is None:
+        return list(inside.copy())
+    seed = np.asarray(seed_joints, dtype=np.float64)
+    return list(inside[np.argsort(np.abs(inside - seed).max(axis=1), kind="stable")])
 
 
 def _residuals_ok(reached: FloatArray, target: FloatArray) -> FloatArray:
