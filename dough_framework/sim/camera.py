@@ -20,6 +20,7 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from dough_framework.errors import ConfigError, DoughError
 from dough_framework.robot.arm import PinPose
@@ -354,12 +355,7 @@ class SimCamera:
             return None
         box, on_pin, t, steel = image
         v0, v1, u0, u1 = box
-        win = np.s_[v0:v1, u0:u1]
-        hit = on_pin & (t < depth[win])
-        if not hit.any():
-            return box
-        depth[win] = np.where(hit, t, depth[win]).astype(F32)
-        color[win] = np.where(hit[..., None], steel, color[win])
+        _in_front(on_pin, t, steel, depth[v0:v1, u0:u1], color[v0:v1, u0:u1])
         return box
 
     def _pin_image(self, pin: PinPose) -> _PinImage | None:
@@ -400,6 +396,23 @@ class SimCamera:
         return box, on_pin, t, steel
 
 
+@njit(cache=True, nogil=True)
+def _in_front(
+    on_pin: npt.NDArray[np.bool_],
+    t: FloatArray,
+    steel: UInt8Array,
+    depth: Float32Array,
+    color: UInt8Array,
+) -> None:
+    """The pin's depth ``t`` and colour over ``depth`` and ``color`` (in place) where it
+    is nearer than what they show."""
+    for i in range(t.shape[0]):
+        for j in range(t.shape[1]):
+            if on_pin[i, j] and t[i, j] < depth[i, j]:
+                depth[i, j] = np.float32(t[i, j])
+                color[i, j] = steel[i, j]
+
+
 def _first_hit(
     h: Float32Array,
     gx0: Float32Array,
@@ -415,42 +428,82 @@ def _first_hit(
     level below the surface brackets the hit, and two regula-falsi steps refine it.
     """
 
-    def gap(z: Float32Array | np.float32) -> Float32Array:
-        mx, my = gx0 + z * kx, gy0 + z * ky
+    def sample(z: Float32Array) -> Float32Array:
+        """The surface height under every ray at its height ``z``."""
+        mx, my = _grid_at(gx0, gy0, kx, ky, z)
         sampled = cv2.remap(h, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        return np.asarray(sampled, F32) - z
+        return np.asarray(sampled, F32)
 
     slope = float(max(np.abs(kx).max(), np.abs(ky).max()))
     levels = int(min(max(math.ceil(2.0 * top * slope), 4), 64))
     z_hi = np.full(gx0.shape, top, F32)
-    f_hi = gap(F32(top))
+    f_hi = sample(z_hi) - F32(top)
     z_lo = np.zeros(gx0.shape, F32)
     f_lo = np.zeros(gx0.shape, F32)
     found = f_hi >= 0  # the ray touches the very top
     np.copyto(z_lo, F32(top), where=found)
     np.copyto(f_lo, f_hi, where=found)
     for k in range(1, levels + 1):
-        z = F32(top * (1.0 - k / levels))
-        f = gap(z)
-        new = ~found & (f >= 0)
-        np.copyto(z_lo, z, where=new)
-        np.copyto(f_lo, f, where=new)
-        above = ~found & ~new
-        np.copyto(z_hi, z, where=above)
-        np.copyto(f_hi, f, where=above)
-        found |= new
-        if found.all():
+        z = np.full(gx0.shape, top * (1.0 - k / levels), F32)
+        if _bracket(sample(z), z, found, z_lo, f_lo, z_hi, f_hi):
             break
-    z_hit = z_lo.copy()
     for _ in range(2):
-        span = f_lo - f_hi
-        bracket = span > 0
-        z_try = np.where(bracket, z_hi + (z_lo - z_hi) * (-f_hi) / np.where(bracket, span, 1), z_lo)
-        f_try = gap(z_try.astype(F32))
-        hit = f_try >= 0
-        z_lo = np.where(hit, z_try, z_lo).astype(F32)
-        f_lo = np.where(hit, f_try, f_lo).astype(F32)
-        z_hi = np.where(hit, z_hi, z_try).astype(F32)
-        f_hi = np.where(hit, f_hi, f_try).astype(F32)
-        z_hit = z_try.astype(F32)
-    return z_hit
+        z_try = _false_position(z_lo, f_lo, z_hi, f_hi)
+        _bracket(sample(z_try), z_try, np.zeros(gx0.shape, np.bool_), z_lo, f_lo, z_hi, f_hi)
+    return z_try
+
+
+@njit(cache=True, nogil=True)
+def _grid_at(
+    gx0: Float32Array, gy0: Float32Array, kx: Float32Array, ky: Float32Array, z: Float32Array
+) -> tuple[Float32Array, Float32Array]:
+    """Grid position (gx0 + z kx, gy0 + z ky) of every ray at its height ``z``."""
+    mx, my = np.empty_like(gx0), np.empty_like(gy0)
+    for i in range(gx0.shape[0]):
+        for j in range(gx0.shape[1]):
+            mx[i, j] = gx0[i, j] + z[i, j] * kx[i, j]
+            my[i, j] = gy0[i, j] + z[i, j] * ky[i, j]
+    return mx, my
+
+
+@njit(cache=True, nogil=True)
+def _bracket(
+    sampled: Float32Array,
+    z: Float32Array,
+    found: np.ndarray,
+    z_lo: Float32Array,
+    f_lo: Float32Array,
+    z_hi: Float32Array,
+    f_hi: Float32Array,
+) -> bool:
+    """Every ray not ``found`` yet with its gap ``sampled - z`` at height ``z``: at or
+    below the surface it is found, (z, gap) its lower end, above it (z, gap) its upper
+    end (in place); whether every ray is found."""
+    done = True
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            if found[i, j]:
+                continue
+            f = sampled[i, j] - z[i, j]
+            if f >= 0:
+                found[i, j] = True
+                z_lo[i, j], f_lo[i, j] = z[i, j], f
+            else:
+                done = False
+                z_hi[i, j], f_hi[i, j] = z[i, j], f
+    return done
+
+
+@njit(cache=True, nogil=True)
+def _false_position(
+    z_lo: Float32Array, f_lo: Float32Array, z_hi: Float32Array, f_hi: Float32Array
+) -> Float32Array:
+    """The regula-falsi height of every bracket (its lower end where the gaps do not
+    bracket a hit)."""
+    z = z_lo.copy()
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            span = f_lo[i, j] - f_hi[i, j]
+            if span > 0:
+                z[i, j] = z_hi[i, j] + (z_lo[i, j] - z_hi[i, j]) * (-f_hi[i, j]) / span
+    return z

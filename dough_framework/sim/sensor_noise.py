@@ -20,6 +20,7 @@ import sys
 
 import cv2
 import numpy as np
+from numba import njit
 from scipy.special import ndtri
 
 from dough_framework.sim.camera_params import CameraParams
@@ -49,6 +50,12 @@ class SensorNoise:
         q = np.arange(1, 65536, dtype=np.float64)
         mm = np.minimum(np.rint(1000.0 * self.fb / (q * self.step)), 65535)
         self._mm_of_q = np.concatenate([[0], mm]).astype(np.uint16)
+        # The depth imager pixel of every colour pixel (row of each image row, column of
+        # each image column): what a nearest-neighbour cv2.resize picks.
+        index = np.arange(math.prod(self.depth_shape), dtype=F32).reshape(self.depth_shape)
+        nearest = cv2.resize(index, (p.width, p.height), interpolation=cv2.INTER_NEAREST)
+        self._noise_row = (nearest[:, 0] // self.depth_shape[1]).astype(np.intp)
+        self._noise_col = (nearest[0] % self.depth_shape[1]).astype(np.intp)
         levels = np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0))
         # a draw of 128 or more adds its level's size, a lower one takes it away
         self._color_size = np.clip(np.abs(levels), 0, 255).astype(np.uint8)
@@ -70,12 +77,18 @@ class SensorNoise:
         if p.flying_fraction > 0:
             for v0, v1, u0, u1 in boxes:
                 depth_m[v0:v1, u0:u1] = self._flying_pixels(depth_m[v0:v1, u0:u1])
-        disparity = F32(self.fb / self.step) / depth_m  # in subpixel steps (depth > 0)
-        noise = self._disparity_noise() if p.disparity_sigma_px > 0 else 0.0
-        # OpenCV adds in float32 as numpy does, then rounds half to even and saturates
-        # to 16 bits: np.clip(np.rint(disparity + noise), 0, 65535) in one pass
-        q = np.asarray(cv2.add(disparity, noise, dtype=cv2.CV_16U), np.uint16)
-        depth_mm: UInt16Array = np.take(self._mm_of_q, q)
+        if p.disparity_sigma_px > 0:
+            noise = self._disparity_noise()
+        else:
+            noise = np.zeros(self.depth_shape, F32)
+        depth_mm: UInt16Array = _z16(
+            depth_m,
+            F32(self.fb / self.step),
+            noise,
+            self._noise_row,
+            self._noise_col,
+            self._mm_of_q,
+        )
         for (v0, v1, u0, u1), shadow in zip(boxes, shadows, strict=True):
             if shadow is not None:
                 depth_mm[v0:v1, u0:u1][shadow] = 0
@@ -83,7 +96,7 @@ class SensorNoise:
         return depth_mm
 
     def _disparity_noise(self) -> FloatArray:
-        """Disparity noise (subpixel steps) on the depth imager grid, at colour size."""
+        """Disparity noise (subpixel steps) on the depth imager grid."""
         p = self.params
         draw = uniform_integers(self.rng, self.depth_shape, np.uint16)
         noise = self._normal16.take(draw)
@@ -91,8 +104,7 @@ class SensorNoise:
             k = _ksize(p.noise_corr_px)
             noise = cv2.GaussianBlur(noise, (k, k), p.noise_corr_px)
         noise *= self._noise_gain
-        big: FloatArray = cv2.resize(noise, (p.width, p.height), interpolation=cv2.INTER_NEAREST)
-        return big
+        return noise
 
     def _stereo_shadow(self, depth_m: FloatArray) -> np.ndarray | None:
         """Pixels the second imager (baseline along +u) cannot see: background left of
@@ -101,10 +113,7 @@ class SensorNoise:
         if not self.params.stereo_shadow:
             return None
         disparity = F32(self.params.fx * self.params.baseline_m) / depth_m
-        reach = math.ceil(float(disparity.max() - disparity.min()))
-        shadow = np.zeros(depth_m.shape, bool)
-        for k in range(1, min(reach, depth_m.shape[1] - 1) + 1):
-            shadow[:, :-k] |= disparity[:, k:] - disparity[:, :-k] > k
+        shadow: np.ndarray = _hidden(disparity, math.ceil(float(disparity.max() - disparity.min())))
         return shadow
 
     def _flying_pixels(self, depth_m: FloatArray) -> FloatArray:
@@ -201,3 +210,44 @@ def _uint32_words(rng: np.random.Generator, count: int) -> np.ndarray:
 
 def _ksize(sigma: float) -> int:
     return 2 * math.ceil(3.0 * sigma) + 1
+
+
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 is inf as in numpy
+def _z16(
+    depth_m: FloatArray,
+    scale: np.float32,
+    noise: FloatArray,
+    noise_row: np.ndarray,
+    noise_col: np.ndarray,
+    mm_of_q: UInt16Array,
+) -> UInt16Array:
+    """z16 millimetres of every pixel: its disparity ``scale / depth`` plus the noise of
+    its depth imager pixel, in float32, rounded half to even and saturated to 16 bits
+    as OpenCV's float-to-16U conversion does (NaN and inf to 65535), then through the
+    table of quantised disparities."""
+    height, width = depth_m.shape
+    out = np.empty((height, width), np.uint16)
+    shift = np.float32(2.0**23)  # x + 2**23 - 2**23 rounds 0 <= x < 2**23 half to even
+    for v in range(height):
+        line = noise[noise_row[v]]
+        for u in range(width):
+            total = scale / depth_m[v, u] + line[noise_col[u]]
+            q = 65535
+            if total < 65535.0:
+                q = int((total + shift) - shift) if total > 0.0 else 0
+            out[v, u] = mm_of_q[q]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _hidden(disparity: FloatArray, reach: int) -> np.ndarray:
+    """Pixels with a pixel k <= ``reach`` to their right whose disparity exceeds
+    theirs by more than k."""
+    height, width = disparity.shape
+    shadow = np.zeros((height, width), np.bool_)
+    for v in range(height):
+        row, hidden = disparity[v], shadow[v]
+        for k in range(1, min(reach, width - 1) + 1):
+            for u in range(width - k):  # no early exit: the loop vectorises
+                hidden[u] |= row[u + k] - row[u] > k
+    return shadow
