@@ -127,6 +127,7 @@ class SimCamera:
         self._centre = centre
         self._rays = rays.astype(F32)
         self._plate_depth = (centre[2] / -rays[2]).astype(F32)  # z-depth of the plate
+        self._plate_far = float(self._plate_depth.max())
         self._plate_x = (centre[0] + self._plate_depth * rays[0]).astype(F32)
         self._plate_y = (centre[1] + self._plate_depth * rays[1]).astype(F32)
         self._slope_x = (rays[0] / rays[2]).astype(F32)  # xy(z) = plate_xy + z * slope
@@ -284,13 +285,11 @@ class SimCamera:
         depth[win] = self._plate_depth[win] + z * self._depth_per_z[win]
 
         shade = self._shade_grid(sub, cell, top)
-        mx, my = gx0 + z * kx, gy0 + z * ky
+        mx, my = _grid_at(gx0, gy0, kx, ky, z)
         lit = cv2.remap(
             shade, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=1.0
         )
-        alpha = np.clip(z / F32(self.params.opaque_m), 0.0, 1.0)[..., None]
-        surface = color[win].astype(F32) * (1.0 - alpha) + albedo.astype(F32) * alpha
-        color[win] = np.clip(np.rint(surface * lit[..., None]), 0, 255).astype(np.uint8)
+        _paint(color[win], z, F32(self.params.opaque_m), albedo.astype(F32), lit)
         return box
 
     def _shadow_length(self, rise: float) -> float:
@@ -304,7 +303,7 @@ class SimCamera:
     def _artefact_margin(self, rise: float) -> int:
         """Pixels around a raised object that the stereo shadow and flying pixels reach."""
         p = self.params
-        plate = float(self._plate_depth.max())
+        plate = self._plate_far
         near = max(plate - rise, 1e-3)
         return 3 + math.ceil(p.fx * p.baseline_m * (1.0 / near - 1.0 / plate))
 
@@ -338,7 +337,7 @@ class SimCamera:
                 [[1, 0, lx / horizontal * s / cell], [0, 1, ly / horizontal * s / cell]]
             )
             ahead = cv2.warpAffine(h, shift, size, flags=flags, borderMode=cv2.BORDER_CONSTANT)
-            np.maximum(horizon, (ahead - h) / F32(s), out=horizon)
+            _raise_horizon(horizon, ahead, h, F32(s))
         elevation = math.atan2(lz, horizontal)
         size_rad = max(math.radians(self.params.light_size_deg), 1e-6)
         share = (elevation - np.arctan(horizon)) / F32(size_rad) + F32(0.5)
@@ -394,6 +393,40 @@ class SimCamera:
         )
         steel = np.clip(np.rint(self._steel * lit[..., None]), 0, 255).astype(np.uint8)
         return box, on_pin, t, steel
+
+
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0 is inf or NaN as in numpy
+def _paint(
+    color: UInt8Array, z: Float32Array, opaque: np.float32, albedo: Float32Array, lit: np.ndarray
+) -> None:
+    """The dough over ``color`` (in place): its ``albedo`` with opacity z / opaque
+    (clipped to 0..1), shaded by ``lit``, rounded half to even and clipped to 0..255 in
+    float32 (NaN, from 0 / 0, to 0 as numpy's cast gives)."""
+    one, top, shift = np.float32(1.0), np.float32(255.0), np.float32(2.0**23)
+    for i in range(z.shape[0]):
+        for j in range(z.shape[1]):
+            alpha = z[i, j] / opaque
+            for c in range(3):
+                if alpha != alpha:
+                    color[i, j, c] = 0
+                    continue
+                a = min(max(alpha, np.float32(0.0)), one)
+                shaded = (np.float32(color[i, j, c]) * (one - a) + albedo[c] * a) * lit[i, j]
+                shaded = min(max(shaded, np.float32(0.0)), top)
+                color[i, j, c] = np.uint8((shaded + shift) - shift)
+
+
+@njit(cache=True, nogil=True)
+def _raise_horizon(
+    horizon: Float32Array, ahead: np.ndarray, h: Float32Array, s: np.float32
+) -> None:
+    """``horizon = max(horizon, (ahead - h) / s)`` in place, NaN kept as np.maximum
+    keeps it."""
+    for i in range(h.shape[0]):
+        for j in range(h.shape[1]):
+            rise = (ahead[i, j] - h[i, j]) / s
+            if not rise <= horizon[i, j] and horizon[i, j] == horizon[i, j]:
+                horizon[i, j] = rise
 
 
 @njit(cache=True, nogil=True)
