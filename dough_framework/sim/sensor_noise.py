@@ -99,7 +99,7 @@ class SensorNoise:
         """Disparity noise (subpixel steps) on the depth imager grid."""
         p = self.params
         draw = uniform_integers(self.rng, self.depth_shape, np.uint16)
-        noise = self._normal16.take(draw)
+        noise = _lookup(self._normal16, draw)
         if p.noise_corr_px > 0:
             k = _ksize(p.noise_corr_px)
             noise = cv2.GaussianBlur(noise, (k, k), p.noise_corr_px)
@@ -251,3 +251,14 @@ def _hidden(disparity: FloatArray, reach: int) -> np.ndarray:
             for u in range(width - k):  # no early exit: the loop vectorises
                 hidden[u] |= row[u + k] - row[u] > k
     return shadow
+
+
+@njit(cache=True, nogil=True)
+def _lookup(table: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``table.take(index)`` for a 2-D ``index`` (without numpy's conversion of the index
+    to intp)."""
+    out = np.empty(index.shape, table.dtype)
+    for i in range(index.shape[0]):
+        for j in range(index.shape[1]):
+            out[i, j] = table[index[i, j]]
+    return out
