@@ -96,7 +96,7 @@ _PHI_UPPER = math.atan2(_UPPER_ARM[1], _UPPER_ARM[0])
 _TOL_ORIENTATION = 1e-6  # rad
 _TOL_POSITION = 1e-6  # m
 _TOL_LIMIT = 1e-9  # rad
-_REMEMBERED = 64  # poses whose closed-form solutions the arm keeps: a few strokes'
+_REMEMBERED = 64  # poses whose closed-form solutions the arm keeps (a few strokes' worth)
 
 
 class Unreachable(DoughError):
