@@ -28,7 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 from dough_framework import compose_once
 from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
-from dough_framework.experiments import ray_launcher, sweep_check
+from dough_framework.experiments import ray_launcher, sweep_cache, sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
 from dough_framework.hydra_front import completion_line, help_node, hidden_removed, hydra_argv
 from dough_framework.kernel import run_episode
@@ -160,6 +160,7 @@ def main(overrides: list[str]) -> int:
     ConfigStore.instance().store(group="hydra/help", name="dough", node=help_node(pm))
     _MAIN_PM[:] = [pm]
     sweep_check.install()  # a sweep checks a covering subset of its jobs up front
+    sweep_cache.install()  # a worker composes each set of group choices once
     compose_once.install()  # a run composes its config once, not twice
     argv = sys.argv
     internal = search_path_overrides(pm)

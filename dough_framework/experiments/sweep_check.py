@@ -40,7 +40,7 @@ def covering(batch: Sequence[Job], composed: Callable[[str], bool] = lambda _: T
     return chosen
 
 
-def _plain(override: Override, groups: set[str]) -> bool:
+def is_plain(override: Override, groups: set[str]) -> bool:
     """A plain value change (not a config group, not Hydra's own, not add/delete)."""
     return (
         override.type == OverrideType.CHANGE
@@ -60,7 +60,7 @@ def _check_covering(self: Sweeper, batch: Sequence[Sequence[str]]) -> None:
     parser = OverridesParser.create(config_loader=loader)
     distinct = list(dict.fromkeys(o for overrides in batch for o in overrides))
     parsed = dict(zip(distinct, parser.parse_overrides(distinct), strict=True))
-    plain = {line for line, override in parsed.items() if _plain(override, groups)}
+    plain = {line for line, override in parsed.items() if is_plain(override, groups)}
     Sweeper.validate_batch_is_legal(self, covering(batch, lambda o: o not in plain)[1:])
     ConfigLoaderImpl._apply_overrides_to_config(
         [parsed[line] for line in distinct if line in plain and line not in batch[0]], first
