@@ -52,18 +52,22 @@ def spread_into(out: FloatArray, amount: FloatArray, free: BoolArray) -> None:
     """Add ``amount`` to ``out``, each cell's amount smeared evenly over the ``free``
     cells of the ``SPREAD`` x ``SPREAD`` box around it (so the sum is conserved; an
     amount with no free cell within reach stays on its cell). Deposits are sparse, so
-    the loop runs over the nonzero amounts."""
+    the loop runs over the nonzero amounts; the free cells of a box are counted from
+    an integral image."""
     ny, nx = amount.shape
     r = SPREAD // 2
+    n_free_to = np.zeros((ny + 1, nx + 1), dtype=np.intp)  # free cells in [0, i) x [0, j)
+    for i in range(ny):
+        row = 0
+        for j in range(nx):
+            row += free[i, j]
+            n_free_to[i + 1, j + 1] = n_free_to[i, j + 1] + row
     for i in range(ny):
         for j in range(nx):
             if amount[i, j] == 0.0:
                 continue
             a0, a1, b0, b1 = max(i - r, 0), min(i + r + 1, ny), max(j - r, 0), min(j + r + 1, nx)
-            n_free = 0
-            for a in range(a0, a1):
-                for b in range(b0, b1):
-                    n_free += free[a, b]
+            n_free = n_free_to[a1, b1] - n_free_to[a0, b1] - n_free_to[a1, b0] + n_free_to[a0, b0]
             if n_free == 0:
                 out[i, j] += amount[i, j]
                 continue
@@ -83,6 +87,29 @@ def nearest_free(blocked: BoolArray) -> tuple[IntArray, IntArray]:
     envelope of the parabolas ``(j - j')^2 + d_col(j')^2`` (Felzenszwalb-Huttenlocher).
     Ties go to the smaller row, then the smaller column.
     """
+    ny, nx = blocked.shape
+    return _nearest_free_in(blocked, np.zeros(ny, dtype=np.intp), np.full(ny, nx, dtype=np.intp))
+
+
+@njit(cache=True, nogil=True)
+def _nearest_free_of(blocked: BoolArray, wanted: BoolArray) -> tuple[IntArray, IntArray]:
+    """:func:`nearest_free` at the ``wanted`` cells (the other cells' values are
+    undefined)."""
+    ny, nx = blocked.shape
+    q0 = np.full(ny, nx, dtype=np.intp)
+    q1 = np.zeros(ny, dtype=np.intp)
+    for i in range(ny):
+        for j in range(nx):
+            if wanted[i, j]:
+                q0[i] = min(q0[i], j)
+                q1[i] = j + 1
+    return _nearest_free_in(blocked, q0, q1)
+
+
+@njit(cache=True, nogil=True)
+def _nearest_free_in(blocked: BoolArray, q0: IntArray, q1: IntArray) -> tuple[IntArray, IntArray]:
+    """:func:`nearest_free` in columns ``q0[i]:q1[i]`` of each row ``i`` (elsewhere
+    undefined; a row with an empty range needs no envelope)."""
     ny, nx = blocked.shape
     big = np.inf
     col_row = np.full((ny, nx), -1, dtype=np.intp)
@@ -107,6 +134,8 @@ def nearest_free(blocked: BoolArray) -> tuple[IntArray, IntArray]:
     v = np.empty(nx, dtype=np.intp)
     z = np.empty(nx + 1)
     for i in range(ny):
+        if q0[i] >= q1[i]:
+            continue
         f = col_d2[i]
         k = -1
         for q in range(nx):
@@ -127,27 +156,17 @@ def nearest_free(blocked: BoolArray) -> tuple[IntArray, IntArray]:
             z[k] = s
             z[k + 1] = big
         if k < 0:  # no free cell in this row's reach at all: nowhere to go
-            for q in range(nx):
+            for q in range(q0[i], q1[i]):
                 rows[i, q] = i
                 cols[i, q] = q
             continue
         kk = 0
-        for q in range(nx):
+        for q in range(q0[i], q1[i]):
             while z[kk + 1] < q:
                 kk += 1
             rows[i, q] = col_row[i, v[kk]]
             cols[i, q] = v[kk]
     return rows, cols
-
-
-@njit(cache=True)
-def _touches(mask: BoolArray, i: int, j: int) -> bool:
-    """Whether ``mask`` holds cell ``(i, j)`` or one of its 8 neighbours."""
-    for a in range(max(i - 1, 0), min(i + 2, mask.shape[0])):
-        for b in range(max(j - 1, 0), min(j + 2, mask.shape[1])):
-            if mask[a, b]:
-                return True
-    return False
 
 
 @njit(cache=True)
@@ -172,14 +191,19 @@ def _deposit(
     blocked = contact | keep_out
     if blocked.all():  # no free cell beside the pin in this box: any non-contact cell
         blocked = contact
+    # the front: free cells ahead with a contact cell among their 8 neighbours
     front = np.zeros((ny, nx), dtype=np.bool_)
     lane_cells = np.zeros(n_lanes, dtype=np.intp)
+    band = np.zeros(nx + 2, dtype=np.bool_)  # band[j + 1]: contact in column j, rows i +- 1
     for i in range(ny):
+        a0, a1 = max(i - 1, 0), min(i + 1, ny - 1)
         for j in range(nx):
-            if not blocked[i, j] and s_u[i, j] > 0.0 and _touches(contact, i, j):
+            band[j + 1] = contact[a0, j] or contact[i, j] or contact[a1, j]
+        for j in range(nx):
+            if (band[j] or band[j + 1] or band[j + 2]) and not blocked[i, j] and s_u[i, j] > 0.0:
                 front[i, j] = True
                 lane_cells[lanes[i, j]] += 1
-    to_row, to_col = nearest_free(blocked)
+    to_row, to_col = _nearest_free_of(blocked, contact)
     add = np.zeros((ny, nx))
     lane_volume = np.zeros(n_lanes)
     for i in range(ny):
@@ -270,7 +294,7 @@ def _exclude_pin(
             return
         if blocked.all():  # nowhere with room in this box: any non-contact cell
             blocked = contact.copy()
-        to_row, to_col = nearest_free(blocked)
+        to_row, to_col = _nearest_free_of(blocked, inside > 0.0)
         add = np.zeros((by, bx))
         for i in range(by):
             for j in range(bx):
