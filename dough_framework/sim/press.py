@@ -100,9 +100,27 @@ def balance_depths(
     tol: float,
 ) -> tuple[float, float]:
     """:func:`balance` on a 1-D array of depths with the arm as its stiffness and cap;
-    returns ``(z, force)`` (compiled, for the pin's sweep)."""
+    returns ``(z, force)``."""
     lo = max(z_cmd, z_floor, 0.0)
-    cand = depth[depth > lo]
+    return balance_above(
+        depth[depth > lo], lo, z_cmd, stiffness, cap, flow_stress, cell_area, radius, tol
+    )
+
+
+@njit(cache=True)
+def balance_above(
+    cand: FloatArray,
+    lo: float,
+    z_cmd: float,
+    stiffness: float,
+    cap: float,
+    flow_stress: float,
+    cell_area: float,
+    radius: float,
+    tol: float,
+) -> tuple[float, float]:
+    """:func:`balance_depths` given only the depths above ``lo = max(z_cmd, z_floor, 0)``
+    (any order; ``cand`` is overwritten): compiled, for the pin's sweep."""
     if cand.size == 0:  # nothing reaches the commanded height
         return lo, (_arm_force(lo, z_cmd, stiffness, cap) if lo > z_cmd else 0.0)
     f_lo = dough_force(cand, lo, cell_area, flow_stress, radius)
@@ -112,7 +130,7 @@ def balance_depths(
     # those above hi are in contact at every z left, those at or below lo at none.
     deepest = cand.max()
     hi = deepest
-    work = cand  # (a fresh array: boolean indexing copies)
+    work = cand
     n_work, n_above = work.size, 0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)

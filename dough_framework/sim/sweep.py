@@ -22,7 +22,7 @@ import numpy.typing as npt
 from numba import njit
 
 from dough_framework.sim.pin import across_rise, along_rise
-from dough_framework.sim.press import balance_depths
+from dough_framework.sim.press import balance_above
 from dough_framework.sim.relax import relax_sweeps
 from dough_framework.types import BoolArray, FloatArray
 
@@ -384,33 +384,33 @@ def sweep(
         # granular one's only what the pin's volume takes
         face = np.zeros((my, mx), dtype=np.bool_)
         face_from = half_length - end_radius - step
+        above = np.empty(my * mx)  # the depths h - g above lo, for the balance
+        n_above = 0
         for i in range(my):
             for j in range(mx):
+                fixed_ij = fixed[i0 + i, j0 + j]
                 if along_motion:
                     q = s_a0[i0 + i, j0 + j] - t * ua
-                    moving = along_rise(q, half_length, end_radius)
-                    face[i, j] = k > 0 and step > 0.0 and q > face_from
+                    g[i, j] = fixed_ij + along_rise(q, half_length, end_radius)
+                    face[i, j] = k > 0 and step > 0.0 and q > face_from and np.isfinite(g[i, j])
                 else:
-                    moving = across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
-                g[i, j] = fixed[i0 + i, j0 + j] + moving
-        depth = hs - g
-        if along_motion:
-            face &= np.isfinite(g)
-            for i in range(my):
-                for j in range(mx):
-                    if face[i, j]:
-                        depth[i, j] = -np.inf
+                    g[i, j] = fixed_ij + across_rise(s_r0[i0 + i, j0 + j] - t * ur, radius)
+                depth = hs[i, j] - g[i, j]
+                if depth > lo and not face[i, j]:
+                    above[n_above] = depth
+                    n_above += 1
         stress = flow_stress * (1.0 if k == 0 else rolling_factor)
-        z, force = balance_depths(
-            depth.ravel(), z_cmd, stiffness, cap, stress, cell_area, radius, floor, PRESS_TOL
+        z, force = balance_above(
+            above[:n_above], lo, z_cmd, stiffness, cap, stress, cell_area, radius, PRESS_TOL
         )
         z_prev = z
         if k == 0:
             press_force, press_z = force, z
-        contact = hs > z + g
+        contact = np.empty((my, mx), dtype=np.bool_)
         a0, a1, b0, b1 = my, -1, mx, -1
         for i in range(my):
             for j in range(mx):
+                contact[i, j] = hs[i, j] > z + g[i, j]
                 if contact[i, j]:
                     a0, a1 = min(a0, i), max(a1, i)
                     b0, b1 = min(b0, j), max(b1, j)
@@ -460,9 +460,16 @@ def sweep(
             _exclude_pin(hc, gc, z, cc, keep_out)
         # the material the pin moved settles (granular: all it disturbed); the rest stays
         if k % RELAX_EVERY == 0:
-            still = cc if granular else cc | (hc == before[wi : wi + by, wj : wj + bx])
+            still = cc
+            if not granular:
+                still = cc.copy()
+                for i in range(by):
+                    for j in range(bx):
+                        still[i, j] |= hc[i, j] == before[wi + i, wj + j]
             relax_sweeps(hc, cell, tan, cohesion, still, 1, 0.0)
-        touched[wi : wi + by, wj : wj + bx] |= cc
+        for i in range(by):
+            for j in range(bx):
+                touched[wi + i, wj + j] |= cc[i, j]
     if lane_back.any():
         _deposit_behind(win, touched, s_u0, lanes, lane_back, back_reach)
     return press_force, press_z, max_force, displaced
