@@ -303,6 +303,16 @@ def _exclude_pin(
         spread_into(hc, add, ~blocked)
 
 
+@njit(cache=True)
+def _any_above(a: FloatArray, lo: float) -> bool:
+    """Whether a cell of ``a`` exceeds ``lo`` (stops at the first)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if a[i, j] > lo:
+                return True
+    return False
+
+
 @njit(cache=True, nogil=True)
 def sweep(
     win: FloatArray,
@@ -372,7 +382,7 @@ def sweep(
         hs = win[i0:i1, j0:j1]
         floor = 0.0 if k == 0 else z_prev - sink_slope * step
         lo = max(z_cmd, floor, 0.0)
-        if hs.max() <= lo:  # nothing reaches the pin
+        if not _any_above(hs, lo):  # nothing reaches the pin
             z_prev = lo
             continue
         my, mx = hs.shape
