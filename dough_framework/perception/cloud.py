@@ -11,6 +11,7 @@ numpy and scipy do it without importing open3d (0.7 s) into every run.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from dough_framework.perception.neighbours import distances
 from dough_framework.perception.params import PerceptionParams
@@ -20,12 +21,24 @@ from dough_framework.types import BoolArray, FloatArray
 def crop(points: FloatArray, params: PerceptionParams, min_z: float | None = None) -> FloatArray:
     """Points inside the workspace box and at least ``min_z`` (default: the plate
     threshold ``plate_height_m``) above the plate."""
-    (x0, y0, z0), (x1, y1, z1) = params.crop_min, params.crop_max
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    keep = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1) & (z >= z0) & (z <= z1)
-    keep &= z >= (params.plate_height_m if min_z is None else min_z)
-    out: FloatArray = points[keep]
+    floor = params.plate_height_m if min_z is None else min_z
+    low = [*params.crop_min[:2], max(params.crop_min[2], floor)]
+    # in the dtype numpy compares the points with a Python float in
+    bounds = np.array([low, params.crop_max], dtype=np.result_type(points, 0.0))
+    out: FloatArray = points[_in_box(points, bounds)]
     return out
+
+
+@njit(cache=True, nogil=True)
+def _in_box(points: FloatArray, bounds: FloatArray) -> BoolArray:  # pragma: no cover (compiled)
+    """Rows of ``points`` with ``bounds[0] <= point <= bounds[1]`` (NaN is outside)."""
+    keep = np.empty(points.shape[0], np.bool_)
+    for i in range(points.shape[0]):
+        inside = True
+        for d in range(3):
+            inside &= bounds[0, d] <= points[i, d] <= bounds[1, d]
+        keep[i] = inside
+    return keep
 
 
 def voxel_average(points: FloatArray, size: float) -> FloatArray:
