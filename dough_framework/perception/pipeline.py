@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.perception import metrics
@@ -86,7 +87,7 @@ class Perception:
         has_depth = frame.depth is not None or frame.points_camera is not None
         cloud: FloatArray = np.zeros((0, 3))
         if need_cloud or has_depth:
-            box = self._box_cloud(frame, labels > 0)
+            box = self._box_cloud(frame, labels > 0, [seg.contours[i] for i in keep])
             solid = self._solid(box, labels, len(keep), frame)
             if not all(solid):
                 flat = len(solid) - sum(solid)
@@ -98,7 +99,7 @@ class Perception:
                         f"{p.min_dough_height_m * 1000:.1f} mm: a print or a stain, not dough)"
                     )
                 labels = seg.labels(keep)
-                box = self._box_cloud(frame, labels > 0)
+                box = self._box_cloud(frame, labels > 0, [seg.contours[i] for i in keep])
             cloud = self._cloud(frame, box)
         outline = ccw(self.rig.pixel_to_plate(_outline_px(seg.contours[keep[0]]), frame))
         return Observation(
@@ -123,12 +124,21 @@ class Perception:
         per_px = np.abs(du[:, 0] * dv[:, 1] - du[:, 1] * dv[:, 0])
         return [float(a * s) for a, s in zip(seg.areas_px, per_px, strict=True)]
 
-    def _box_cloud(self, frame: Frame, dough: BoolArray) -> FloatArray:
-        """The raw cloud seen through the (dilated) dough mask, inside the crop box."""
+    def _box_cloud(
+        self, frame: Frame, dough: BoolArray, contours: list[npt.NDArray[np.int32]]
+    ) -> FloatArray:
+        """The raw cloud seen through the (dilated) dough mask, inside the crop box
+        (``contours``: the mask's fragments', whose bounding box is the mask's)."""
         p = self.params
         if p.cloud_over_mask:
-            k = 2 * p.cloud_mask_margin_px + 1
-            pixels = cv2.dilate(dough.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+            m = p.cloud_mask_margin_px
+            corners = np.concatenate(contours)
+            (x0, y0), (x1, y1) = np.maximum(corners.min(axis=0) - m, 0), corners.max(axis=0) + m + 1
+            pixels = np.zeros_like(dough)  # the dilation is empty farther than m out
+            near = cv2.dilate(
+                dough[y0:y1, x0:x1].view(np.uint8), np.ones((2 * m + 1,) * 2, np.uint8)
+            )
+            pixels[y0:y1, x0:x1] = near > 0
         else:
             pixels = plate_roi(self.rig, frame, p.crop_min, p.crop_max)
         return crop(self.rig.cloud_base(frame, pixels), p, min_z=-math.inf)
@@ -142,14 +152,9 @@ class Perception:
         min_h = self.params.min_dough_height_m
         if min_h <= 0 or len(box) == 0:
             return [True] * n
-        h, w = labels.shape
         box = box[:: max(1, len(box) // SOLID_SAMPLES)]  # a share needs no more points
-        uv = np.rint(self.rig.plate_to_pixel(box[:, :2], frame)).astype(np.int64)
-        inside = (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h)
-        label = labels[uv[inside, 1], uv[inside, 0]]
-        high = box[inside, 2] >= min_h
-        seen = np.bincount(label, minlength=n + 1)
-        tall = np.bincount(label, weights=high, minlength=n + 1)
+        uv = self.rig.plate_to_pixel(box[:, :2], frame)
+        seen, tall = _count_high(uv, box[:, 2], labels, min_h, n)
         return [bool(seen[k] == 0 or tall[k] >= SOLID_FRACTION * seen[k]) for k in range(1, n + 1)]
 
     def _cloud(self, frame: Frame, box: FloatArray) -> FloatArray:
@@ -202,6 +207,24 @@ class Perception:
                 disc=disc,
             )
         return self._cache
+
+
+@njit(cache=True, nogil=True)
+def _count_high(
+    uv: FloatArray, z: FloatArray, labels: npt.NDArray[np.int32], min_h: float, n: int
+) -> tuple[npt.NDArray[np.int64], FloatArray]:  # pragma: no cover (compiled)
+    """Per label 0..n: how many points fall on its pixels (``uv`` rounded half to even)
+    and how many of those stand at least ``min_h`` high."""
+    h, w = labels.shape
+    seen = np.zeros(n + 1, np.int64)
+    tall = np.zeros(n + 1)
+    for i in range(len(z)):
+        u, v = np.rint(uv[i, 0]), np.rint(uv[i, 1])
+        if 0 <= u < w and 0 <= v < h:  # NaN and out-of-range pixels are outside
+            label = labels[int(v), int(u)]
+            seen[label] += 1
+            tall[label] += z[i] >= min_h
+    return seen, tall
 
 
 def _outline_px(contour: npt.NDArray[np.int32]) -> FloatArray:
