@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.types import BoolArray, UInt8Array
+from dough_framework.types import BoolArray, FloatArray, UInt8Array
 
 #: OpenCV images (cv2's stubs type results as ``Mat | ndarray`` unions).
 CvMask = np.ndarray
@@ -112,15 +113,16 @@ def _candidate_box(
     )
 
 
-def _every_other_pixel(image: UInt8Array) -> UInt8Array:
-    """``image[::2, ::2]`` (H x W x 3) as a contiguous array, copied three bytes at a
-    time (numpy copies a strided uint8 image byte by byte)."""
-    h, w = image.shape[:2]
-    if not image.flags.c_contiguous and image.strides[1:] != (3, 1):
-        image = np.ascontiguousarray(image)
-    pixels = np.lib.stride_tricks.as_strided(image.view(np.dtype("V3")), (h, w), image.strides[:2])
-    out: UInt8Array = np.ascontiguousarray(pixels[::2, ::2]).view(np.uint8)
-    return out.reshape((h + 1) // 2, (w + 1) // 2, 3)
+@njit(cache=True, nogil=True)
+def _every_other_pixel(image: UInt8Array) -> UInt8Array:  # pragma: no cover (compiled)
+    """``image[::2, ::2]`` (H x W x 3) as a contiguous array."""
+    h, w = (image.shape[0] + 1) // 2, (image.shape[1] + 1) // 2
+    out = np.empty((h, w, 3), np.uint8)
+    for y in range(h):
+        for x in range(w):
+            for c in range(3):
+                out[y, x, c] = image[2 * y, 2 * x, c]
+    return out
 
 
 def _strict(bgr: UInt8Array, roi: CvMask, params: PerceptionParams) -> CvMask:
@@ -162,21 +164,33 @@ def _dough_pixels(bgr: UInt8Array, roi: CvMask, params: PerceptionParams) -> CvM
         return strict
     near = cv2.dilate(strict, _square(2 * params.seg_refine_px + 1)) & roi
     ring = cv2.dilate(near, _square(9)) & ~near & roi
-    ring_idx = np.nonzero(ring)
-    sheet = c2[ring_idx] < _lum_scale(SHEET_SATURATION) * lum[ring_idx].astype(np.float32) ** 2
+    sheet = ring & (c2 < _lum_scale(SHEET_SATURATION) * lum.astype(np.float32) ** 2)
     if not sheet.any():
         return strict
-    core = strict.astype(bool)
-    dough_ab = np.array([np.median(a[core]), np.median(b[core])], dtype=np.float32)
-    sheet_ab = np.array(
-        [np.median(a[ring_idx][sheet]), np.median(b[ring_idx][sheet])], dtype=np.float32
-    )
+    dough_ab, sheet_ab = _medians(a, b, strict), _medians(a, b, sheet)
     v = dough_ab - sheet_ab
     vv = float(v @ v)
     if vv <= 1.0:
         return strict
-    band = np.nonzero(near & (1 - strict))
-    t = (a[band] - sheet_ab[0]) * v[0] + (b[band] - sheet_ab[1]) * v[1]
-    grown = strict.copy()
-    grown[band[0][t >= 0.5 * vv], band[1][t >= 0.5 * vv]] = 1
+    t = (a - sheet_ab[0]) * v[0] + (b - sheet_ab[1]) * v[1]
+    grown: CvMask = strict | (near & (t >= 0.5 * vv))
     return grown
+
+
+@njit(cache=True, nogil=True)
+def _medians(a: CvMask, b: CvMask, where: CvMask) -> FloatArray:  # pragma: no cover (compiled)
+    """``np.median`` of ``a`` and of ``b`` (uint8) over the pixels ``where`` is nonzero
+    (at least one), from their histograms: the middle value or the mean of the two,
+    in float32."""
+    hist = np.zeros((2, 256), np.int64)
+    for y in range(where.shape[0]):
+        for x in range(where.shape[1]):
+            if where[y, x]:
+                hist[0, a[y, x]] += 1
+                hist[1, b[y, x]] += 1
+    n = hist[0].sum()
+    out = np.empty(2, np.float32)
+    for c in range(2):
+        middle = np.searchsorted(np.cumsum(hist[c]), np.array([(n - 1) // 2, n // 2]), side="right")
+        out[c] = (middle[0] + middle[1]) / 2
+    return out
