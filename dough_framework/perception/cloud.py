@@ -25,20 +25,23 @@ def crop(points: FloatArray, params: PerceptionParams, min_z: float | None = Non
     low = [*params.crop_min[:2], max(params.crop_min[2], floor)]
     # in the dtype numpy compares the points with a Python float in
     bounds = np.array([low, params.crop_max], dtype=np.result_type(points, 0.0))
-    out: FloatArray = points[_in_box(points, bounds)]
-    return out
+    return _in_box(points, bounds)
 
 
 @njit(cache=True, nogil=True)
-def _in_box(points: FloatArray, bounds: FloatArray) -> BoolArray:  # pragma: no cover (compiled)
-    """Rows of ``points`` with ``bounds[0] <= point <= bounds[1]`` (NaN is outside)."""
+def _in_box(points: FloatArray, bounds: FloatArray) -> FloatArray:  # pragma: no cover (compiled)
+    """The rows of ``points`` with ``bounds[0] <= point <= bounds[1]`` (NaN is outside),
+    in order (numpy's boolean indexing of rows is slow)."""
     keep = np.empty(points.shape[0], np.bool_)
     for i in range(points.shape[0]):
         inside = True
         for d in range(3):
             inside &= bounds[0, d] <= points[i, d] <= bounds[1, d]
         keep[i] = inside
-    return keep
+    out = np.empty((keep.sum(), points.shape[1]), points.dtype)
+    for n, i in enumerate(np.flatnonzero(keep)):
+        out[n] = points[i]
+    return out
 
 
 def voxel_average(points: FloatArray, size: float) -> FloatArray:

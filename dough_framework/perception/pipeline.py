@@ -159,7 +159,7 @@ class Perception:
 
     def _cloud(self, frame: Frame, box: FloatArray) -> FloatArray:
         p = self.params
-        cloud = downsample(box[box[:, 2] >= p.plate_height_m], p)
+        cloud = downsample(crop(box, p), p)  # box is inside the crop box: this drops the plate
         if len(cloud) == 0:
             raise PerceptionError(
                 f"empty cloud after filtering in frame {frame.index}: no dough point "
