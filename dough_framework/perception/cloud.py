@@ -5,7 +5,7 @@ The voxel grid and the outlier removal compute what open3d's ``voxel_down_sample
 ``remove_statistical_outlier`` compute, in the same floating-point order (sums taken
 one term after another, as open3d's loops do), so their clouds are the same numbers
 (``tests/test_perception_cloud.py`` compares them with open3d's where it is installed);
-numpy and scipy do it without importing open3d (0.7 s) into every run.
+compiled loops (numba) and numpy do it without importing open3d (0.7 s) into every run.
 """
 
 from __future__ import annotations
@@ -47,25 +47,48 @@ def _in_box(points: FloatArray, bounds: FloatArray) -> FloatArray:  # pragma: no
 def voxel_average(points: FloatArray, size: float) -> FloatArray:
     """The mean of the points in each occupied cube of edge ``size`` (cubes counted
     from half a cube below the smallest coordinates, as open3d does), in cube order."""
-    columns = range(3)  # column by column: numpy reduces an (N, 3) array's axis 0 slowly
-    lo = np.array([points[:, d].min() for d in columns]) - size * 0.5
-    cell = np.floor((points - lo) / size).astype(np.int64)
-    span = [int(cell[:, d].max()) + 1 for d in columns]
+    # half a cube and the cube in the dtype numpy subtracts and divides the points in
+    step = np.array([size * 0.5, size], dtype=np.result_type(points, 0.0))
+    return _voxel_average(points, step[0], step[1])
+
+
+@njit(cache=True, nogil=True)
+def _voxel_average(points: FloatArray, half: float, size: float) -> FloatArray:  # pragma: no cover
+    """:func:`voxel_average` (``half``: half of ``size``), compiled: cube numbers rank
+    the occupied cubes' keys (counted in the grid when it is small, else sorted), and
+    the sums add the points in input order, as open3d's accumulation does."""
+    n = points.shape[0]
+    cell = np.empty((n, 3), np.int64)
+    for d in range(3):
+        lo = points[:, d].min() - half
+        for i in range(n):
+            cell[i, d] = int(np.floor((points[i, d] - lo) / size))
+    span = [cell[:, d].max() + 1 for d in range(3)]
     key = (cell[:, 0] * span[1] + cell[:, 1]) * span[2] + cell[:, 2]
     cubes = span[0] * span[1] * span[2]
-    if cubes <= 8 * len(points) + 4096:  # a small grid: count in it, no sort
-        counts = np.bincount(key, minlength=cubes)
-        occupied = np.flatnonzero(counts)
-        rank = np.zeros(cubes, dtype=np.int64)
-        rank[occupied] = np.arange(len(occupied))
-        voxel, counts = rank[key], counts[occupied]
+    if cubes <= 8 * n + 4096:  # a small grid: count in it, no sort
+        occupied = np.zeros(cubes, np.int64)
+        occupied[key] = 1
+        rank = np.cumsum(occupied)
+        voxel = rank[key] - 1
+        m = rank[-1]
     else:
-        _, voxel, counts = np.unique(key, return_inverse=True, return_counts=True)
-        voxel = voxel.ravel()
-    sums = np.empty((len(counts), 3))
-    for d in columns:  # bincount adds in input order, as open3d's accumulation does
-        sums[:, d] = np.bincount(voxel, weights=points[:, d], minlength=len(counts))
-    out: FloatArray = sums / counts[:, None].astype(np.float64)
+        order = np.argsort(key, kind="mergesort")
+        voxel = np.empty(n, np.int64)
+        m = 0
+        for j in range(n):
+            m += j == 0 or key[order[j]] != key[order[j - 1]]
+            voxel[order[j]] = m - 1
+    sums = np.zeros((m, 3))
+    counts = np.zeros(m, np.int64)
+    for i in range(n):
+        counts[voxel[i]] += 1
+        for d in range(3):
+            sums[voxel[i], d] += points[i, d]
+    out = np.empty((m, 3))
+    for v in range(m):
+        for d in range(3):
+            out[v, d] = sums[v, d] / counts[v]
     return out
 
 
