@@ -39,8 +39,8 @@ def _in_box(points: FloatArray, bounds: FloatArray) -> FloatArray:  # pragma: no
             inside &= bounds[0, d] <= points[i, d] <= bounds[1, d]
         keep[i] = inside
     out = np.empty((keep.sum(), points.shape[1]), points.dtype)
-    for n, i in enumerate(np.flatnonzero(keep)):
-        out[n] = points[i]
+    for n, j in enumerate(np.flatnonzero(keep)):
+        out[n] = points[j]
     return out
 
 

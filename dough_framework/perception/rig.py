@@ -195,6 +195,7 @@ def _deproject(frame: Frame, cam: Camera, pixels: BoolArray | None) -> FloatArra
     assert frame.depth is not None
     depth = frame.depth
     x0 = y0 = 0
+    inside: BoolArray
     if pixels is None:
         inside = np.broadcast_to(np.True_, depth.shape)
     else:  # work in the bounding box of the selected pixels

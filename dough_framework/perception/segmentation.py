@@ -22,7 +22,7 @@ import numpy.typing as npt
 from numba import njit
 
 from dough_framework.perception.params import PerceptionParams
-from dough_framework.types import BoolArray, FloatArray, UInt8Array
+from dough_framework.types import BoolArray, UInt8Array
 
 #: OpenCV images (cv2's stubs type results as ``Mat | ndarray`` unions).
 CvMask = np.ndarray
@@ -178,7 +178,9 @@ def _dough_pixels(bgr: UInt8Array, roi: CvMask, params: PerceptionParams) -> CvM
 
 
 @njit(cache=True, nogil=True)
-def _medians(a: CvMask, b: CvMask, where: CvMask) -> FloatArray:  # pragma: no cover (compiled)
+def _medians(
+    a: CvMask, b: CvMask, where: CvMask
+) -> npt.NDArray[np.float32]:  # pragma: no cover (compiled)
     """``np.median`` of ``a`` and of ``b`` (uint8) over the pixels ``where`` is nonzero
     (at least one), from their histograms: the middle value or the mean of the two,
     in float32."""
