@@ -23,7 +23,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 import numpy.typing as npt
-from numba import njit
 
 from dough_framework.errors import ConfigError, PerceptionError
 from dough_framework.protocols import Rig
@@ -202,33 +201,10 @@ def _deproject(frame: Frame, cam: Camera, pixels: BoolArray | None) -> FloatArra
         x0, y0, w, h = cv2.boundingRect(pixels.astype(np.uint8))
         depth = depth[y0 : y0 + h, x0 : x0 + w]
         inside = pixels[y0 : y0 + h, x0 : x0 + w]
+    from dough_framework.perception.deproject import depth_points  # numba: 0.5 s to import
+
     camera = np.array([cam.fx, cam.fy, cam.cx, cam.cy, cam.depth_scale])
-    return _points(depth, inside, x0, y0, camera)
-
-
-@njit(cache=True, nogil=True)
-def _points(
-    depth: np.ndarray, inside: BoolArray, x0: int, y0: int, camera: FloatArray
-) -> FloatArray:  # pragma: no cover (compiled)
-    """(x, y, z) of the pixels with ``depth > 0`` and ``inside`` (pixel (u, v) at
-    ``(x0 + u, y0 + v)``; ``camera`` is fx, fy, cx, cy, depth scale)."""
-    fx, fy, cx, cy, scale = camera
-    h, w = depth.shape
-    n = 0
-    for v in range(h):
-        for u in range(w):
-            n += depth[v, u] > 0 and inside[v, u]
-    out = np.empty((n, 3))
-    i = 0
-    for v in range(h):
-        for u in range(w):
-            if depth[v, u] > 0 and inside[v, u]:
-                z = np.float64(depth[v, u]) * scale
-                out[i, 0] = (x0 + u - cx) * z / fx
-                out[i, 1] = (y0 + v - cy) * z / fy
-                out[i, 2] = z
-                i += 1
-    return out
+    return depth_points(depth, inside, x0, y0, camera)
 
 
 class PinholeRig(CameraRig):
