@@ -88,26 +88,6 @@ def _arm_force(z: float, z_cmd: float, stiffness: float, cap: float) -> float:
 
 
 @njit(cache=True)
-def balance_depths(
-    depth: FloatArray,
-    z_cmd: float,
-    stiffness: float,
-    cap: float,
-    flow_stress: float,
-    cell_area: float,
-    radius: float,
-    z_floor: float,
-    tol: float,
-) -> tuple[float, float]:
-    """:func:`balance` on a 1-D array of depths with the arm as its stiffness and cap;
-    returns ``(z, force)``."""
-    lo = max(z_cmd, z_floor, 0.0)
-    return balance_above(
-        depth[depth > lo], lo, z_cmd, stiffness, cap, flow_stress, cell_area, radius, tol
-    )
-
-
-@njit(cache=True)
 def balance_above(
     cand: FloatArray,
     lo: float,
@@ -119,8 +99,9 @@ def balance_above(
     radius: float,
     tol: float,
 ) -> tuple[float, float]:
-    """:func:`balance_depths` given only the depths above ``lo = max(z_cmd, z_floor, 0)``
-    (any order; ``cand`` is overwritten): compiled, for the pin's sweep."""
+    """:func:`balance` given only the depths above ``lo = max(z_cmd, z_floor, 0)`` (any
+    order; ``cand`` is overwritten), with the arm as its stiffness and cap; returns
+    ``(z, force)`` (compiled, for the pin's sweep)."""
     if cand.size == 0:  # nothing reaches the commanded height
         return lo, (_arm_force(lo, z_cmd, stiffness, cap) if lo > z_cmd else 0.0)
     f_lo = dough_force(cand, lo, cell_area, flow_stress, radius)
@@ -168,15 +149,17 @@ def balance(
 
     ``depth`` is ``h - g`` for the cells under the pin (any order, any shape).
     """
-    z, force = balance_depths(
-        np.ascontiguousarray(depth, dtype=np.float64).ravel(),
+    flat = np.ascontiguousarray(depth, dtype=np.float64).ravel()
+    lo = max(z_cmd, z_floor, 0.0)
+    z, force = balance_above(
+        flat[flat > lo],
+        lo,
         z_cmd,
         arm.stiffness_n_per_m,
         arm.force_cap_n,
         flow_stress,
         cell_area,
         radius,
-        z_floor,
         tol,
     )
     return Balance(float(z), float(force))

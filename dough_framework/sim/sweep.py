@@ -3,7 +3,7 @@
 :func:`sweep` runs every sub-step of one stroke (the model is described in
 :mod:`dough_framework.sim.dough`) on a window of the height field. Per sub-step it
 finds the pin-bottom height where arm and dough balance
-(:func:`~dough_framework.sim.press.balance_depths`), removes the penetration, puts the
+(:func:`~dough_framework.sim.press.balance_above`), removes the penetration, puts the
 removed volume back (:func:`_deposit`: the lane's bow wave ahead of the contact line,
 the rest on the nearest free cell (:func:`nearest_free`), smeared by
 :func:`spread_into`; a rolling pin's backward flow, per lane, into the dough within its
