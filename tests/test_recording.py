@@ -388,3 +388,29 @@ def test_images_serialize_canonically_without_copies() -> None:
         assert np.array_equal(fx.image_from_message(back, view), image)
         with pytest.raises(ValueError, match="ends inside"):
             fx.split_raw_image(memoryview(data)[:-3])
+
+
+def test_camera_quaternion_is_scipys_bit_for_bit() -> None:
+    """The FrameTransform's quaternion equals scipy's Rotation.from_matrix(m).as_quat()
+    exactly: on random rotations (every branch of the largest-term choice), on slightly
+    non-orthonormal ones (the SVD path), on the rigs' own matrices; a mirror is refused."""
+    from scipy.spatial.transform import Rotation
+
+    from dough_framework.recording.foxglove import quaternion
+    from dough_framework.sim.camera import CameraParams, mount_extrinsic
+
+    rng = np.random.default_rng(5)
+    mats = list(Rotation.random(400, random_state=1).as_matrix())
+    mats += [m + rng.normal(0.0, 1e-6, (3, 3)) for m in mats[:100]]
+    mats += [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
+    mats.append(mount_extrinsic(CameraParams())[:3, :3])
+    hand_eye = [[0.08870469, -0.9955393, -0.03213995], [-0.99605734, -0.08862224, -0.0039837],
+                [0.00111761, 0.03236661, -0.99947544]]  # the original rig's (not orthonormal)
+    mats.append(np.array(hand_eye))
+    branches = set()
+    for m in mats:
+        assert np.array_equal(quaternion(m), Rotation.from_matrix(m).as_quat())
+        branches.add(int(np.argmax([m[0, 0], m[1, 1], m[2, 2], np.trace(m)])))
+    assert branches == {0, 1, 2, 3}
+    with pytest.raises(ValueError, match="determinant"):
+        quaternion(np.diag([1.0, 1.0, -1.0]))

@@ -85,3 +85,17 @@ def test_colour_noise_is_the_saturating_add_then_subtract(sigma: float) -> None:
     down = np.clip(-levels, 0, 255).astype(np.uint8)[draw]
     expected = cv2.subtract(cv2.add(grey, up), down)
     np.testing.assert_array_equal(noise.add_color_noise(grey, draw), expected)
+
+
+def test_normal_quantile_tables_are_scipys() -> None:
+    """The noise tables from the standard library's inverse CDF equal scipy's ndtri where
+    the camera uses them: the 65536 depth levels as float32 bit for bit, the 256 colour
+    levels to 1e-15 and their rounded grey steps at any colour sigma."""
+    from dough_framework.sim.sensor_noise import normal_quantiles
+
+    depth = (np.arange(65536) + 0.5) / 65536.0
+    assert np.array_equal(normal_quantiles(65536).astype(np.float32), ndtri(depth).astype(np.float32))
+    colour, reference = normal_quantiles(256), ndtri((np.arange(256) + 0.5) / 256.0)
+    assert np.max(np.abs(colour - reference)) < 1e-15
+    for sigma in np.linspace(0.05, 20.0, 400):
+        assert np.array_equal(np.rint(sigma * colour), np.rint(sigma * reference))

@@ -11,9 +11,9 @@ from dough_framework.cli import COMMANDS
 HEAVY = frozenset({"open3d", "matplotlib", "rerun", "numba"})
 
 
-def imports_of(*args: str) -> tuple[str, set[str]]:
+def imports_of(*args: str, packages: bool = True) -> tuple[str, set[str]]:
     """stdout of ``python -X importtime -m dough_framework.cli ARGS`` and the top-level
-    packages it imported."""
+    packages it imported (``packages=False``: every module's full name)."""
     proc = subprocess.run(
         [sys.executable, "-X", "importtime", "-m", "dough_framework.cli", *args],
         capture_output=True,
@@ -21,11 +21,11 @@ def imports_of(*args: str) -> tuple[str, set[str]]:
         check=True,
     )
     names = {
-        line.rsplit("|", 1)[1].strip().split(".")[0]
+        line.rsplit("|", 1)[1].strip()
         for line in proc.stderr.splitlines()
         if line.startswith("import time:") and line.count("|") == 2
     }
-    return proc.stdout, names
+    return proc.stdout, {name.split(".")[0] for name in names} if packages else names
 
 
 def test_version_imports_no_heavy_dependency() -> None:
@@ -36,10 +36,11 @@ def test_version_imports_no_heavy_dependency() -> None:
     assert "hydra" not in names
 
 
-def test_loading_plugins_defers_the_viewer_and_the_plots() -> None:
-    out, names = imports_of("plugins", "--json")
-    assert '"rerun"' in out and '"report"' in out  # both observers are registered
-    deferred = {"rerun", "matplotlib", "pyrealsense2"}  # imported when a run uses them
+def test_loading_plugins_defers_the_viewer_the_plots_and_scipys_trees() -> None:
+    out, names = imports_of("plugins", "--json", packages=False)
+    assert '"rerun"' in out and '"dcd"' in out  # the viewer and the DCD start point are there
+    # imported when a run uses them (scipy.spatial: the DCD start point, the lookahead)
+    deferred = {"rerun", "matplotlib", "pyrealsense2", "scipy.spatial", "scipy.special"}
     assert not names & deferred, sorted(names & deferred)
 
 

@@ -18,7 +18,6 @@ import math
 import numpy as np
 import numpy.typing as npt
 from numba import njit
-from scipy.spatial import cKDTree
 
 from dough_framework.errors import PerceptionError
 from dough_framework.types import FloatArray
@@ -126,6 +125,8 @@ def nearest(
     the order of equally near points)."""
     d2, idx, tied = _search(points, queries, k)
     if tied:
+        from scipy.spatial import cKDTree  # 0.4-0.9 s to import; ties are rare
+
         dist, found = cKDTree(points).query(queries, k=k)
         return dist.reshape(len(queries), k), found.reshape(len(queries), k)
     return np.sqrt(d2), idx

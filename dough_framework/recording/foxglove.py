@@ -21,7 +21,6 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf import descriptor_pb2
 from google.protobuf.descriptor import FileDescriptor
 from google.protobuf.message import Message
-from scipy.spatial.transform import Rotation
 
 from dough_framework.types import CameraIntrinsics, FloatArray, UInt8Array, UInt16Array
 
@@ -224,9 +223,34 @@ def transform_message(camera_to_base: FloatArray, stamp_ns: int) -> FrameTransfo
     msg.timestamp.FromNanoseconds(stamp_ns)
     t = camera_to_base[:3, 3]
     msg.translation.x, msg.translation.y, msg.translation.z = (float(v) for v in t)
-    x, y, z, w = Rotation.from_matrix(camera_to_base[:3, :3]).as_quat()
+    x, y, z, w = (float(v) for v in quaternion(camera_to_base[:3, :3]))
     msg.rotation.x, msg.rotation.y, msg.rotation.z, msg.rotation.w = x, y, z, w
     return msg
+
+
+def quaternion(rotation: FloatArray) -> FloatArray:
+    """The unit quaternion (x, y, z, w) of a 3 x 3 rotation matrix, orthonormalised
+    first when it is not orthonormal to 1e-12 (by SVD), then by the largest of the
+    diagonal and the trace (Markley's method): scipy's ``Rotation.from_matrix(m).as_quat()``
+    bit for bit (a test compares them), without importing ``scipy.spatial`` (0.4-0.9 s)."""
+    m = np.asarray(rotation, dtype=np.float64)
+    if not np.linalg.det(m) > 0:
+        raise ValueError(f"not a rotation (determinant <= 0: a left-handed frame?): {m.tolist()}")
+    if not np.all(np.isclose(m @ m.T, np.eye(3), atol=1e-12)):
+        u, _, vt = np.linalg.svd(m)
+        m = u @ vt
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    i = int(np.argmax([m[0, 0], m[1, 1], m[2, 2], trace]))
+    q = np.empty(4)
+    if i == 3:
+        q[:] = (m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1 + trace)
+    else:
+        j, k = (i + 1) % 3, (i + 2) % 3
+        q[i] = 1 - trace + 2 * m[i, i]
+        q[j] = m[j, i] + m[i, j]
+        q[k] = m[k, i] + m[i, k]
+        q[3] = m[k, j] - m[j, k]
+    return q / np.sqrt(q @ q)
 
 
 def cloud_message(points: FloatArray, stamp_ns: int, frame_id: str, dtype: type) -> PointCloud:

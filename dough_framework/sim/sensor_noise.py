@@ -15,13 +15,14 @@ faster than drawing normals.
 
 from __future__ import annotations
 
+import functools
 import math
+import statistics
 import sys
 
 import cv2
 import numpy as np
 from numba import njit
-from scipy.special import ndtri
 
 from dough_framework.sim.camera_params import CameraParams
 from dough_framework.types import FloatArray, UInt8Array, UInt16Array
@@ -44,7 +45,7 @@ class SensorNoise:
             max(1, round(p.height * self.depth_fx / p.fx)),
             max(1, round(p.width * self.depth_fx / p.fx)),
         )
-        self._normal16 = ndtri((np.arange(65536) + 0.5) / 65536.0).astype(F32)
+        self._normal16 = normal_quantiles(65536).astype(F32)
         self._noise_gain = F32(p.disparity_sigma_px / p.subpixel_px / self._corr_std())
         # z16 millimetres of every quantised disparity q (in subpixel steps); 0 = no data.
         q = np.arange(1, 65536, dtype=np.float64)
@@ -56,7 +57,7 @@ class SensorNoise:
         nearest = cv2.resize(index, (p.width, p.height), interpolation=cv2.INTER_NEAREST)
         self._noise_row = (nearest[:, 0] // self.depth_shape[1]).astype(np.intp)
         self._noise_col = (nearest[0] % self.depth_shape[1]).astype(np.intp)
-        levels = np.rint(p.color_sigma * ndtri((np.arange(256) + 0.5) / 256.0))
+        levels = np.rint(p.color_sigma * normal_quantiles(256))
         # a draw of 128 or more adds its level's size, a lower one takes it away
         self._color_size = np.clip(np.abs(levels), 0, 255).astype(np.uint8)
 
@@ -206,6 +207,16 @@ def _uint32_words(rng: np.random.Generator, count: int) -> np.ndarray:
     after["has_uint32"], after["uinteger"] = (1, int(raw[-1])) if rest % 2 else (0, 0)
     bits.state = after
     return out
+
+
+@functools.cache
+def normal_quantiles(levels: int) -> FloatArray:
+    """The standard normal's quantiles at the ``levels`` cell centres (i + 0.5) / levels
+    (the standard library's inverse CDF: scipy.special would cost 0.3-0.5 s to import)."""
+    inv_cdf = statistics.NormalDist().inv_cdf
+    table = np.array([inv_cdf((i + 0.5) / levels) for i in range(levels)])
+    table.flags.writeable = False
+    return table
 
 
 def _ksize(sigma: float) -> int:

@@ -9,17 +9,19 @@ the roll direction is its descent direction (minus the xy gradient, normalised).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
-from dough_framework.dcd import dcd
 from dough_framework.geometry import equivalent_radius, fill_polygon
 from dough_framework.registry import Params, Register
 from dough_framework.types import FloatArray, Observation, StartChoice, Target
 from dough_framework.validation import bounded
+
+if TYPE_CHECKING:  # scipy.spatial (0.4-0.9 s to import) loads with the policy
+    from scipy.spatial import cKDTree
 
 
 @dataclass
@@ -47,6 +49,8 @@ class DCDStart:
         self._scale = 1.0
 
     def _prepare(self, target: Target) -> None:
+        from scipy.spatial import cKDTree
+
         key = np.ascontiguousarray(target.outline, dtype=np.float64).tobytes()
         if key == self._key:
             return
@@ -62,6 +66,8 @@ class DCDStart:
         self._prepare(target)
         if self._tree is None:
             return None
+        from dough_framework.dcd import dcd
+
         result = dcd(
             obs.cloud, self._disc, self.params.alpha, scale=self._scale, target_tree=self._tree
         )
