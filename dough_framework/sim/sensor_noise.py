@@ -58,8 +58,16 @@ class SensorNoise:
         self._noise_row = (nearest[:, 0] // self.depth_shape[1]).astype(np.intp)
         self._noise_col = (nearest[0] % self.depth_shape[1]).astype(np.intp)
         levels = np.rint(p.color_sigma * normal_quantiles(256))
-        # a draw of 128 or more adds its level's size, a lower one takes it away
-        self._color_size = np.clip(np.abs(levels), 0, 255).astype(np.uint8)
+        # a draw of 128 or more adds its level's size, a lower one takes it away; the
+        # sizes grow away from 128, one grey level at each step: a draw adds one level
+        # for each up step below it and takes one away for each down step above it
+        size = np.clip(np.abs(levels), 0, 255).astype(np.int64)
+        up = np.repeat(np.arange(127, 255), np.diff(size[128:], prepend=0))
+        down = np.repeat(np.arange(1, 129), -np.diff(size[:128], append=0))
+        # with 255 and 0, which no draw passes, neither is empty
+        self._color_steps = tuple(
+            tuple(np.uint8(t) for t in steps) for steps in ([*up, 255], [*down, 0])
+        )
 
     def _corr_std(self) -> float:
         """Std of unit white noise after the correlation blur (1 without one)."""
@@ -149,22 +157,20 @@ class SensorNoise:
 
     # ------------------------------------------------------------------ colour
     def color_frame(self, color: UInt8Array) -> UInt8Array:
-        """Colour with Gaussian sensor noise of ``color_sigma`` grey levels."""
+        """Colour with Gaussian sensor noise of ``color_sigma`` grey levels (in place
+        when ``color`` is C-contiguous)."""
         if self.params.color_sigma <= 0:
             return color
         return self.add_color_noise(color, uniform_integers(self.rng, color.shape, np.uint8))
 
     def add_color_noise(self, color: UInt8Array, draw: UInt8Array) -> UInt8Array:
         """``color`` plus the grey levels of the uniform ``draw`` (0..255 each, through
-        the normal quantile table), saturating at 0 and 255. The upper half of the
-        draws has the positive levels, the lower half the negative ones, so one table
-        of sizes and two saturating 8-bit steps give the clipped sum (half the time of
-        a signed 16-bit add)."""
-        flat = draw.reshape(draw.shape[0], -1)  # one channel: compare per byte
-        size = cv2.LUT(flat, self._color_size)
-        up = cv2.bitwise_and(size, cv2.compare(flat, 128, cv2.CMP_GE))  # type: ignore[call-overload]
-        noisy = cv2.subtract(cv2.add(color.reshape(flat.shape), up), cv2.subtract(size, up))
-        return np.asarray(noisy, np.uint8).reshape(color.shape)
+        the normal quantile table), saturating at 0 and 255 (in place when ``color``
+        is C-contiguous)."""
+        out = np.ascontiguousarray(color)
+        up, down = self._color_steps
+        _add_levels(out.reshape(-1), np.ascontiguousarray(draw).reshape(-1), up, down)
+        return out
 
 
 def uniform_integers(
@@ -239,15 +245,43 @@ def _z16(
     height, width = depth_m.shape
     out = np.empty((height, width), np.uint16)
     shift = np.float32(2.0**23)  # x + 2**23 - 2**23 rounds 0 <= x < 2**23 half to even
+    top = np.float32(65535.0)
+    line = np.empty(width, np.float32)  # the noise of row v's depth imager pixels
+    q = np.empty(width, np.int32)
     for v in range(height):
-        line = noise[noise_row[v]]
+        if v == 0 or noise_row[v] != noise_row[v - 1]:
+            source = noise[noise_row[v]]
+            for u in range(width):
+                line[u] = source[noise_col[u]]
+        depth = depth_m[v]
+        for u in range(width):  # no branches: the loop vectorises
+            total = scale / depth[u] + line[u]
+            rounded = (total + shift) - shift if total > 0.0 else np.float32(0.0)
+            q[u] = np.int32(rounded if total < top else top)  # NaN too
         for u in range(width):
-            total = scale / depth_m[v, u] + line[noise_col[u]]
-            q = 65535
-            if total < 65535.0:
-                q = int((total + shift) - shift) if total > 0.0 else 0
-            out[v, u] = mm_of_q[q]
+            out[v, u] = mm_of_q[q[u]]
     return out
+
+
+@njit(cache=True, nogil=True)
+def _add_levels(
+    color: UInt8Array, draw: UInt8Array, up: tuple[np.uint8, ...], down: tuple[np.uint8, ...]
+) -> None:
+    """Each ``color`` byte (in place) plus one for each of the ``up`` steps its draw
+    exceeds, saturating at 255, then minus one for each of the ``down`` steps it is
+    below, saturating at 0, all in 8 bits so that the loop vectorises."""
+    for i in range(color.size):
+        d, c = draw[i], color[i]
+        rise = np.uint8(0)
+        for t in up:
+            rise += np.uint8(d > t)
+        fall = np.uint8(0)
+        for t in down:
+            fall += np.uint8(d < t)
+        added = np.uint8(c + rise)
+        added = added if added >= c else np.uint8(255)
+        taken = np.uint8(added - fall)
+        color[i] = taken if taken <= added else np.uint8(0)
 
 
 @njit(cache=True, nogil=True)
