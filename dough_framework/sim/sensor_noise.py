@@ -85,7 +85,7 @@ class SensorNoise:
         shadows = [self._stereo_shadow(depth_m[v0:v1, u0:u1]) for v0, v1, u0, u1 in boxes]
         if p.flying_fraction > 0:
             for v0, v1, u0, u1 in boxes:
-                depth_m[v0:v1, u0:u1] = self._flying_pixels(depth_m[v0:v1, u0:u1])
+                self._flying_pixels(depth_m[v0:v1, u0:u1])
         if p.disparity_sigma_px > 0:
             noise = self._disparity_noise()
         else:
@@ -125,20 +125,17 @@ class SensorNoise:
         shadow: np.ndarray = _hidden(disparity, math.ceil(float(disparity.max() - disparity.min())))
         return shadow
 
-    def _flying_pixels(self, depth_m: FloatArray) -> FloatArray:
-        """A copy of ``depth_m`` with foreground and background depth mixed at some
-        pixels of every depth jump."""
+    def _flying_pixels(self, depth_m: FloatArray) -> None:
+        """Foreground and background depth mixed (in place) at some pixels of every
+        depth jump."""
         p = self.params
         kernel = np.ones((3, 3), np.uint8)
         near, far = cv2.erode(depth_m, kernel), cv2.dilate(depth_m, kernel)
-        edge = np.flatnonzero(far - near > p.flying_edge_m)
-        out = np.ascontiguousarray(depth_m)
+        edge = _jumps(near, far, F32(p.flying_edge_m))
         if edge.size == 0:
-            return out
+            return
         chosen = edge[self.rng.random(edge.size) < p.flying_fraction]
-        mix = self.rng.random(chosen.size).astype(F32)
-        out.reshape(-1)[chosen] = near.reshape(-1)[chosen] + mix * (far - near).reshape(-1)[chosen]
-        return out
+        _mix(depth_m, near, far, chosen, self.rng.random(chosen.size).astype(F32))
 
     def _dropouts(self, depth_mm: UInt16Array) -> None:
         """Small blobs of no data (0), ``dropout_fraction`` of the image on average."""
@@ -296,6 +293,30 @@ def _hidden(disparity: FloatArray, reach: int) -> np.ndarray:
             for u in range(width - k):  # no early exit: the loop vectorises
                 hidden[u] |= row[u + k] - row[u] > k
     return shadow
+
+
+@njit(cache=True, nogil=True)
+def _jumps(near: FloatArray, far: FloatArray, edge_m: np.float32) -> np.ndarray:
+    """``np.flatnonzero(far - near > edge_m)``: the pixels of a depth jump."""
+    found = np.empty(near.size, np.intp)
+    count = 0
+    for i in range(near.shape[0]):
+        for j in range(near.shape[1]):
+            found[count] = i * near.shape[1] + j
+            count += far[i, j] - near[i, j] > edge_m
+    return found[:count]
+
+
+@njit(cache=True, nogil=True)
+def _mix(
+    depth_m: FloatArray, near: FloatArray, far: FloatArray, chosen: np.ndarray, mix: FloatArray
+) -> None:
+    """Each ``chosen`` pixel (flat index) of ``depth_m`` to ``near + mix * (far - near)``
+    there, in float32 (in place)."""
+    width = depth_m.shape[1]
+    for k in range(chosen.size):
+        i, j = chosen[k] // width, chosen[k] % width
+        depth_m[i, j] = near[i, j] + mix[k] * (far[i, j] - near[i, j])
 
 
 @njit(cache=True, nogil=True)
