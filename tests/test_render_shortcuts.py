@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy.special import ndtri
 
+from dough_framework.robot.arm import MotionTiming, pin_pose, ready_pose
 from dough_framework.sim.camera import CameraParams, SimCamera
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.sensor_noise import SensorNoise, uniform_integers
@@ -99,3 +100,22 @@ def test_normal_quantile_tables_are_scipys() -> None:
     assert np.max(np.abs(colour - reference)) < 1e-15
     for sigma in np.linspace(0.05, 20.0, 400):
         assert np.array_equal(np.rint(sigma * colour), np.rint(sigma * reference))
+
+
+@pytest.mark.parametrize("blur", [0.5, 0.0])
+def test_a_frame_after_others_is_the_frame_of_a_new_camera(blur: float) -> None:
+    """The buffers the last frame left (its boxes put back) draw what fresh ones draw,
+    through doughs that move and vanish, the pin and the outline coming and going."""
+    params = CameraParams(blur_sigma_px=blur)
+    outline = np.array([[0.12, -0.04], [0.22, -0.04], [0.22, 0.05], [0.12, 0.05]])
+    pin = pin_pose(ready_pose(MotionTiming()))
+    cam = SimCamera(params, np.random.default_rng(3))
+    doughs = [(80, 70, 0.015), (100, 90, 0.02), (0, 0, 0.0), (90, 30, 0.01), (60, 60, 0.012)]
+    for k, (x, y, high) in enumerate(doughs):  # each over the last one's box
+        field = HeightField(np.zeros((200, 200)), 0.001, (0.07, -0.09))
+        field.h[x : x + 40, y : y + 30] = high
+        new = SimCamera(params, np.random.default_rng())
+        new.rng.bit_generator.state = cam.rng.bit_generator.state
+        scene = (field, (48, 76, 13), None if k == 3 else outline, pin if k % 2 == 0 else None)
+        for ours, theirs in zip(cam.render(*scene), new.render(*scene), strict=True):
+            np.testing.assert_array_equal(ours, theirs)

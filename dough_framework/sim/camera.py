@@ -31,6 +31,7 @@ from dough_framework.types import CameraIntrinsics, FloatArray, UInt8Array, UInt
 
 F32 = np.float32
 Float32Array = npt.NDArray[np.float32]
+_Box = tuple[int, int, int, int]  # image rows v0:v1, columns u0:u1
 #: Draws into a frame's ideal depth (m) and colour in place; returns the box it touched.
 Overlay = Callable[[Float32Array, UInt8Array], tuple[int, int, int, int] | None]
 
@@ -137,6 +138,9 @@ class SimCamera:
         self._background: tuple[bytes, UInt8Array] | None = None
         self._blurred_sheet: tuple[tuple[bytes, float], UInt8Array] | None = None
         self._pin: tuple[PinPose, _PinImage | None] | None = None
+        # the last frame's boxes, ideal depth and (sheet, colour canvas) if still ours
+        self._drawn: tuple[list[_Box], np.ndarray, tuple[UInt8Array, UInt8Array] | None] | None
+        self._drawn = None
 
     # ------------------------------------------------------------------ geometry
     def project(self, points: FloatArray) -> FloatArray:
@@ -179,8 +183,9 @@ class SimCamera:
         if h.ndim != 2 or not np.all(np.isfinite(h)):
             raise RenderError("the height field must be a finite 2-D array")
         albedo = _bgr(albedo_bgr, "albedo_bgr")
-        depth = self._plate_depth.copy()
-        color = self._sheet_with_outline(printed_outline).copy()
+        sheet = self._sheet_with_outline(printed_outline)
+        depth, canvas = self._canvas(sheet)
+        color = canvas
         boxes = []
         dough_box = self._draw_dough(field, albedo, depth, color)
         if dough_box is not None:
@@ -192,11 +197,30 @@ class SimCamera:
         if overlay is not None and (overlay_box := overlay(depth, color)) is not None:
             boxes.append(overlay_box)
         if self.params.blur_sigma_px > 0:
-            color = self._blurred(color, printed_outline, boxes)
+            color = self._blurred(canvas, printed_outline, boxes)
         if self._noise is None:
             depth_mm: UInt16Array = np.rint(depth * 1000.0).astype(np.uint16)
-            return color, depth_mm
-        return self._noise.color_frame(color), self._noise.depth_frame(depth, boxes)
+        else:
+            color, depth_mm = self._noise.color_frame(color), self._noise.depth_frame(depth, boxes)
+        # the colour canvas is the frame itself without the blur
+        self._drawn = (boxes, depth, None if color is canvas else (sheet, canvas))
+        return color, depth_mm
+
+    def _canvas(self, sheet: UInt8Array) -> tuple[np.ndarray, UInt8Array]:
+        """The plate's ideal depth and the empty ``sheet`` to draw a frame into: the last
+        frame's buffers with the boxes it drew into put back where it left them to
+        the camera, fresh copies otherwise (a full-frame copy costs more)."""
+        drawn, self._drawn = self._drawn, None  # a frame that fails leaves nothing
+        if drawn is None:
+            return self._plate_depth.copy(), sheet.copy()
+        boxes, depth, last = drawn
+        reuse = last is not None and last[0] is sheet
+        color = last[1] if last is not None and reuse else sheet.copy()
+        for v0, v1, u0, u1 in boxes:
+            depth[v0:v1, u0:u1] = self._plate_depth[v0:v1, u0:u1]
+            if reuse:
+                color[v0:v1, u0:u1] = sheet[v0:v1, u0:u1]
+        return depth, color
 
     def _blurred(
         self, color: UInt8Array, outline: FloatArray | None, boxes: list[tuple[int, int, int, int]]

@@ -296,7 +296,7 @@ def _hidden(disparity: FloatArray, reach: int) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _jumps(near: FloatArray, far: FloatArray, edge_m: np.float32) -> np.ndarray:
+def _jumps(near: np.ndarray, far: np.ndarray, edge_m: np.float32) -> np.ndarray:
     """``np.flatnonzero(far - near > edge_m)``: the pixels of a depth jump."""
     found = np.empty(near.size, np.intp)
     count = 0
@@ -309,7 +309,7 @@ def _jumps(near: FloatArray, far: FloatArray, edge_m: np.float32) -> np.ndarray:
 
 @njit(cache=True, nogil=True)
 def _mix(
-    depth_m: FloatArray, near: FloatArray, far: FloatArray, chosen: np.ndarray, mix: FloatArray
+    depth_m: FloatArray, near: np.ndarray, far: np.ndarray, chosen: np.ndarray, mix: FloatArray
 ) -> None:
     """Each ``chosen`` pixel (flat index) of ``depth_m`` to ``near + mix * (far - near)``
     there, in float32 (in place)."""
