@@ -8,7 +8,7 @@ import pytest
 from scipy.special import ndtri
 
 from dough_framework.robot.arm import MotionTiming, pin_pose, ready_pose
-from dough_framework.sim.camera import CameraParams, SimCamera
+from dough_framework.sim.camera import CameraParams, SimCamera, _extent
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.sensor_noise import SensorNoise, uniform_integers
 
@@ -119,3 +119,25 @@ def test_a_frame_after_others_is_the_frame_of_a_new_camera(blur: float) -> None:
         scene = (field, (48, 76, 13), None if k == 3 else outline, pin if k % 2 == 0 else None)
         for ours, theirs in zip(cam.render(*scene), new.render(*scene), strict=True):
             np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_fields_extent_in_one_pass_is_numpys() -> None:
+    """Rows and columns with dough, the highest cell and the finite check of one
+    compiled pass equal numpy's, on fields of every sign, empty or not finite."""
+    rng = np.random.default_rng(0)
+    for trial in range(600):
+        n, m = (int(k) for k in rng.integers(1, 30, 2))
+        h = np.where(rng.random((n, m)) < rng.random() * 0.3, rng.normal(size=(n, m)), 0.0)
+        if trial % 20 == 0:
+            h[rng.integers(0, n), rng.integers(0, m)] = [np.nan, np.inf, -np.inf][trial % 3]
+        extent = _extent(h)
+        if not np.all(np.isfinite(h)):
+            assert extent is None
+            continue
+        assert extent is not None
+        rows, cols = np.flatnonzero((h > 0).any(axis=1)), np.flatnonzero((h > 0).any(axis=0))
+        if rows.size == 0:
+            assert extent[1] < 0
+        else:
+            assert extent[:4] == (rows[0], rows[-1], cols[0], cols[-1])
+        assert extent[4] == h.max()

@@ -180,14 +180,15 @@ class SimCamera:
         xy polygon, N x 2) and, when given, the ``pin`` and what ``overlay`` draws into
         the ideal depth (m) and colour (it returns the image box it touched)."""
         h = np.asarray(field.h)
-        if h.ndim != 2 or not np.all(np.isfinite(h)):
+        extent = _extent(h) if h.ndim == 2 else None
+        if extent is None:
             raise RenderError("the height field must be a finite 2-D array")
         albedo = _bgr(albedo_bgr, "albedo_bgr")
         sheet = self._sheet_with_outline(printed_outline)
         depth, canvas = self._canvas(sheet)
         color = canvas
         boxes = []
-        dough_box = self._draw_dough(field, albedo, depth, color)
+        dough_box = self._draw_dough(field, extent, albedo, depth, color)
         if dough_box is not None:
             boxes.append(dough_box)
         if pin is not None:
@@ -277,21 +278,23 @@ class SimCamera:
         return image
 
     def _draw_dough(
-        self, field: HeightField, albedo: FloatArray, depth: Float32Array, color: UInt8Array
+        self,
+        field: HeightField,
+        extent: tuple[int, int, int, int, float],
+        albedo: FloatArray,
+        depth: Float32Array,
+        color: UInt8Array,
     ) -> tuple[int, int, int, int] | None:
-        """Ray-cast the height field into ``depth`` and ``color`` in place; returns the
-        image box it touched."""
-        covered = field.h > 0
-        rows = np.flatnonzero(covered.any(axis=1))
-        if rows.size == 0:
+        """Ray-cast the height field (its ``extent``, from :func:`_extent`) into
+        ``depth`` and ``color`` in place; returns the image box it touched."""
+        first_row, last_row, first_col, last_col, top = extent
+        if last_row < 0:
             return None
-        cols = np.flatnonzero(covered.any(axis=0))
         ny, nx = field.shape
         cell, (ox, oy) = field.cell, field.origin
-        top = float(field.h.max())  # the highest cell is one with dough
         pad = 2 + math.ceil(self._shadow_length(top) / cell)  # open ground around it
-        i0, i1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, ny)
-        j0, j1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, nx)
+        i0, i1 = max(first_row - pad, 0), min(last_row + pad + 1, ny)
+        j0, j1 = max(first_col - pad, 0), min(last_col + pad + 1, nx)
         sub = np.ascontiguousarray(field.h[i0:i1, j0:j1], dtype=F32)
         x0, x1 = ox + (j0 - 0.5) * cell, ox + (j1 - 0.5) * cell
         y0, y1 = oy + (i0 - 0.5) * cell, oy + (i1 - 0.5) * cell
@@ -417,6 +420,36 @@ class SimCamera:
         )
         steel = np.clip(np.rint(self._steel * lit[..., None]), 0, 255).astype(np.uint8)
         return box, on_pin, t, steel
+
+
+@njit(cache=True, nogil=True)
+def _extent(h: FloatArray) -> tuple[int, int, int, int, float] | None:
+    """The first and last rows and columns of the cells of ``h`` above 0 (-1 without)
+    and its highest cell; None if a cell is not finite."""
+    first_row = last_row = first_col = last_col = -1
+    top = -np.inf
+    for i in range(h.shape[0]):
+        row = h[i]
+        high, above, bad = -np.inf, 0, False
+        for j in range(row.size):  # no early exit: the loop vectorises
+            high = max(high, row[j])
+            above += row[j] > 0
+            bad |= row[j] - row[j] != 0  # inf - inf and NaN are NaN
+        if bad:
+            return None
+        top = max(top, high)
+        if above:
+            first_row = i if first_row < 0 else first_row
+            last_row = i
+            j = 0
+            while not row[j] > 0:
+                j += 1
+            first_col = j if first_col < 0 else min(first_col, j)
+            j = row.size - 1
+            while not row[j] > 0:
+                j -= 1
+            last_col = max(last_col, j)
+    return first_row, last_row, first_col, last_col, float(top)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0 is inf or NaN as in numpy
