@@ -121,8 +121,7 @@ class SensorNoise:
         by more than k colour pixels."""
         if not self.params.stereo_shadow:
             return None
-        disparity = F32(self.params.fx * self.params.baseline_m) / depth_m
-        shadow: np.ndarray = _hidden(disparity, math.ceil(float(disparity.max() - disparity.min())))
+        shadow: np.ndarray = _hidden(depth_m, F32(self.params.fx * self.params.baseline_m))
         return shadow
 
     def _flying_pixels(self, depth_m: FloatArray) -> None:
@@ -281,11 +280,19 @@ def _add_levels(
         color[i] = taken if taken <= added else np.uint8(0)
 
 
-@njit(cache=True, nogil=True)
-def _hidden(disparity: FloatArray, reach: int) -> np.ndarray:
-    """Pixels with a pixel k <= ``reach`` to their right whose disparity exceeds
-    theirs by more than k."""
-    height, width = disparity.shape
+@njit(cache=True, nogil=True, error_model="numpy")
+def _hidden(depth_m: FloatArray, focal_baseline: np.float32) -> np.ndarray:
+    """Pixels with a pixel k to their right whose disparity (``focal_baseline`` over
+    the depth, float32) exceeds theirs by more than k, for k up to the range of the
+    disparities (rounded up)."""
+    height, width = depth_m.shape
+    disparity = np.empty((height, width), np.float32)
+    low, high = np.float32(np.inf), np.float32(-np.inf)
+    for v in range(height):
+        for u in range(width):
+            disparity[v, u] = focal_baseline / depth_m[v, u]
+            low, high = min(low, disparity[v, u]), max(high, disparity[v, u])
+    reach = math.ceil(float(high - low))
     shadow = np.zeros((height, width), np.bool_)
     for v in range(height):
         row, hidden = disparity[v], shadow[v]
