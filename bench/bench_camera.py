@@ -70,7 +70,7 @@ def time_frames(
 def against(rev: str, scene: tuple[object, ...], repeats: int) -> None:
     """CPU time of REV's camera and this tree's on the default case, in turns."""
     with tempfile.TemporaryDirectory() as tmp:
-        modules = ["camera", "camera_params", "heightfield", "pcg64", "sensor_noise"]
+        modules = ["camera", "camera_params", "heightfield", "sensor_noise"]
         old = import_baseline(rev, Path(tmp), "dough_framework.sim", modules)["camera"]
     cams = {
         "now": SimCamera(CameraParams(), np.random.default_rng(0)),
