@@ -128,6 +128,7 @@ def frame_chunks(path: Path) -> list[bytes]:
 
 def compressions() -> dict[str, Callable[[bytes], bytes]]:
     """The compressions of a frame chunk to compare, by name."""
+
     def level_with(hash_log: int) -> Callable[[bytes], bytes]:
         params = zstandard.ZstdCompressionParameters.from_level(
             ZSTD_LEVEL, hash_log=hash_log, write_checksum=1

@@ -404,8 +404,11 @@ def test_camera_quaternion_is_scipys_bit_for_bit() -> None:
     mats += [m + rng.normal(0.0, 1e-6, (3, 3)) for m in mats[:100]]
     mats += [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0])]
     mats.append(mount_extrinsic(CameraParams())[:3, :3])
-    hand_eye = [[0.08870469, -0.9955393, -0.03213995], [-0.99605734, -0.08862224, -0.0039837],
-                [0.00111761, 0.03236661, -0.99947544]]  # the original rig's (not orthonormal)
+    hand_eye = [
+        [0.08870469, -0.9955393, -0.03213995],
+        [-0.99605734, -0.08862224, -0.0039837],
+        [0.00111761, 0.03236661, -0.99947544],
+    ]  # the original rig's (not orthonormal)
     mats.append(np.array(hand_eye))
     branches = set()
     for m in mats:

@@ -95,7 +95,9 @@ def test_normal_quantile_tables_are_scipys() -> None:
     from dough_framework.sim.sensor_noise import normal_quantiles
 
     depth = (np.arange(65536) + 0.5) / 65536.0
-    assert np.array_equal(normal_quantiles(65536).astype(np.float32), ndtri(depth).astype(np.float32))
+    assert np.array_equal(
+        normal_quantiles(65536).astype(np.float32), ndtri(depth).astype(np.float32)
+    )
     colour, reference = normal_quantiles(256), ndtri((np.arange(256) + 0.5) / 256.0)
     assert np.max(np.abs(colour - reference)) < 1e-15
     for sigma in np.linspace(0.05, 20.0, 400):
