@@ -290,6 +290,49 @@ def test_missing_frame_warns_and_is_skipped(tmp_path: Path, recorded: tuple[Path
     assert len(rec.records) == N and rec.complete
 
 
+def test_a_camera_image_that_does_not_decode_fails_where_it_did(
+    tmp_path: Path, recorded: tuple[Path, list]
+) -> None:
+    """Images are decoded as their chunk is read; one that does not decode (in a chunk
+    that passes its checks) still fails as the frame or message it belongs to."""
+    from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
+
+    def short_pixels(topic: str, n: int, data: bytes) -> bytes:
+        if topic != Topic.COLOR or n != 2:
+            return data
+        msg = RawImage()
+        msg.ParseFromString(data)
+        msg.data = msg.data[:-5]
+        return msg.SerializeToString()
+
+    bad = tmp_path / "bad.mcap"
+    rewrite(recorded[0], bad, edit=short_pixels)
+    with pytest.raises(RecordingError, match="frame 2 is corrupt: rgb8 image of .* 230395 bytes;"):
+        read_recording(bad)
+    cut = {(Topic.COLOR, 1)}
+    rewrite(recorded[0], bad, edit=lambda topic, n, data: data[:-3] if (topic, n) in cut else data)
+    with pytest.raises(RecordingError, match="bad /camera/color message at t=.*ends inside"):
+        read_recording(bad)
+    assert len(read_recording(bad, frames=False).records) == N
+
+
+def test_a_read_holds_one_decompressed_chunk_at_a_time(recorded: tuple[Path, list]) -> None:
+    """Each frame chunk is decoded into its frame as it is read and then let go: the
+    read's peak memory is the file, the frames and about one chunk, not every chunk."""
+    import tracemalloc
+
+    path = recorded[0]
+    tracemalloc.start()
+    try:
+        rec = read_recording(path)
+        kept, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    frame = max(f.color.nbytes + (0 if f.depth is None else f.depth.nbytes) for f in rec.frames)
+    assert len(rec.frames) == N
+    assert peak - kept < path.stat().st_size + 2 * frame
+
+
 def test_recording_opens_in_rerun(recorded: tuple[Path, list]) -> None:
     """Rerun's own MCAP reader decodes the Foxglove schemas into images, a pinhole,
     transforms and clouds."""

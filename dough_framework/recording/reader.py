@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from mcap.records import Header, Metadata
 
 from dough_framework.errors import RecordingError
@@ -123,7 +124,7 @@ def read_recording(
     if not (frames and observations):
         topics = RECORD_TOPICS | (FRAME_TOPICS if frames else frozenset())
         topics |= OBSERVATION_TOPICS if observations else frozenset()
-    found = scan(path, topics)
+    found = scan(path, topics, _payload)
     issues = found.issues
     for record in found.items:
         if isinstance(record, Header):
@@ -185,7 +186,35 @@ def _version(path: Path, text: str) -> int:
     return version
 
 
-def _collect(parts: _Parts, topic: str, data: memoryview) -> None:
+@dataclass(frozen=True)
+class _Image:
+    """A camera image decoded as soon as its chunk was split: the RawImage without
+    its pixels, and the numpy image."""
+
+    msg: RawImage
+    image: np.ndarray
+
+
+def _payload(topic: str, data: memoryview) -> Any:
+    """What the reader keeps of a message's payload while it reads on: camera images
+    decoded, anything else copied (small), so that no view holds on to a chunk and its
+    memory serves the next one. An image that does not decode stays the view: it is
+    decoded again where the reader takes it, and fails there as it would have."""
+    if topic in (Topic.COLOR, Topic.DEPTH):
+        try:
+            msg, pixels = fx.split_raw_image(data)
+            return _Image(msg, fx.image_from_message(msg, pixels))
+        except Exception:  # raised again, in its place, by _collect or _frame
+            return data
+    return bytes(data)
+
+
+def _image(entry: _Image | tuple[RawImage, memoryview]) -> np.ndarray:
+    """The numpy image of a camera message as _collect keeps it."""
+    return entry.image if isinstance(entry, _Image) else fx.image_from_message(*entry)
+
+
+def _collect(parts: _Parts, topic: str, data: Any) -> None:
     if topic in JSON_TOPICS:
         value = json.loads(bytes(data))
         if not isinstance(value, dict):
@@ -214,7 +243,7 @@ def _collect(parts: _Parts, topic: str, data: memoryview) -> None:
     if name is None:
         return  # a topic this version does not know: ignored
     if topic in (Topic.COLOR, Topic.DEPTH):
-        msg: Any = fx.split_raw_image(data)  # (message, pixel bytes)
+        msg: Any = data if isinstance(data, _Image) else fx.split_raw_image(data)
     else:
         msg = fx.SCHEMAS[name]()
         msg.ParseFromString(data)
@@ -246,8 +275,8 @@ def _frame(meta: dict[str, Any], msgs: dict[str, Any]) -> tuple[Frame | None, st
     frame = Frame(
         index=int(meta["index"]),
         stamp=float(meta["stamp"]),
-        color=fx.image_from_message(*color),  # type: ignore[arg-type]
-        depth=None if depth is None else fx.image_from_message(*depth),  # type: ignore[arg-type]
+        color=_image(color),
+        depth=None if depth is None else _image(depth),
         intrinsics=None
         if calib is None
         else fx.intrinsics_from_message(calib, float(meta["depth_scale"])),

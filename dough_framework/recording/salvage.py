@@ -49,13 +49,18 @@ _DATA_OPCODES = frozenset(
 )
 
 
+#: What a message keeps of its payload (a view into the chunk), given its topic.
+Payload = Callable[[str, memoryview], Any]
+
+
 @dataclass(frozen=True)
 class Msg:
-    """One message: its topic, log time and payload (a view into the chunk)."""
+    """One message: its topic, log time and payload (a view into the chunk, or what
+    the scan's ``payload`` made of it)."""
 
     topic: str
     log_time: int
-    data: memoryview
+    data: Any
 
 
 @dataclass
@@ -78,11 +83,13 @@ class _Damage(Exception):
 
 
 class _Chunks:
-    """Decompresses and checks chunks and splits them into messages without copying."""
+    """Decompresses and checks chunks and splits them into messages without copying
+    (each message's payload goes through ``payload``)."""
 
-    def __init__(self) -> None:
+    def __init__(self, payload: Payload) -> None:
         self.channels: dict[int, Channel] = {}
         self._zstd = zstandard.ZstdDecompressor()
+        self._payload = payload
 
     def _data(self, body: memoryview) -> bytes | memoryview:
         _, _, size, crc = _CHUNK_HEAD.unpack_from(body)
@@ -143,7 +150,7 @@ class _Chunks:
             raise ValueError(f"message on undeclared channel {channel_id}")
         if topics is not None and known.topic not in topics:
             return []
-        return [Msg(known.topic, log_time, body[_MESSAGE_HEAD.size :])]
+        return [Msg(known.topic, log_time, self._payload(known.topic, body[_MESSAGE_HEAD.size :]))]
 
     def needed(self, channel_ids: set[int], topics: frozenset[str] | None) -> bool:
         """Whether a chunk whose message indexes name ``channel_ids`` holds any of
@@ -157,9 +164,11 @@ def _read(cls: Callable[[ReadDataStream], Any], body: memoryview) -> Any:
     return cls(ReadDataStream(io.BytesIO(body)))
 
 
-def scan(path: Path, topics: frozenset[str] | None) -> Scan:
+def scan(path: Path, topics: frozenset[str] | None, payload: Payload) -> Scan:
     """Everything sound in ``path`` (only messages on ``topics`` if given); raises
-    :class:`RecordingError` for a file that cannot be opened or is not an MCAP file."""
+    :class:`RecordingError` for a file that cannot be opened or is not an MCAP file.
+    ``payload`` is applied to each message as its chunk is split: what it keeps instead
+    of the view lets the chunk's memory go before the next chunk is decompressed."""
     try:
         data = path.read_bytes()
     except OSError as exc:
@@ -169,9 +178,9 @@ def scan(path: Path, topics: frozenset[str] | None) -> Scan:
     if not data.startswith(MAGIC):
         raise RecordingError(f"{path}: not an MCAP file (bad magic bytes); give a .mcap recording")
     view = memoryview(data)
-    found = _scan(view, topics, trust_indexes=True)
+    found = _scan(view, topics, payload, trust_indexes=True)
     if found is None:  # data CRC mismatch after skipping chunks: look into every chunk
-        found = _scan(view, topics, trust_indexes=False)
+        found = _scan(view, topics, payload, trust_indexes=False)
         assert found is not None
     return found
 
@@ -187,11 +196,13 @@ def _footer(view: memoryview) -> tuple[int, int] | None:
     return summary_start, crc
 
 
-def _scan(view: memoryview, topics: frozenset[str] | None, trust_indexes: bool) -> Scan | None:
+def _scan(
+    view: memoryview, topics: frozenset[str] | None, payload: Payload, trust_indexes: bool
+) -> Scan | None:
     """One pass; None when the data CRC fails and chunks were skipped on trust of
     their message indexes (which may be the damaged bytes)."""
     out = Scan()
-    chunks = _Chunks()
+    chunks = _Chunks(payload)
     footer = _footer(view)
     pending: tuple[int, memoryview] | None = None  # a chunk and its offset
     indexed: set[int] = set()
