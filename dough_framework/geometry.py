@@ -153,36 +153,24 @@ def ray_crossings(
     return np.sort(t, axis=1)
 
 
-def pick_crossing(crossings: FloatArray, pick: RayPick, origin_inside: bool) -> FloatArray:
-    """One distance per ray from sorted :func:`ray_crossings` rows (NaN when none).
-
-    ``first``: the nearest crossing; ``last``: the farthest (the outer boundary seen from
-    the origin); ``exit``: the first crossing that leaves the polygon (the nearest one
-    when the origin is inside, else the second).
-    """
-    if crossings.shape[1] == 0:
-        return np.full(crossings.shape[0], np.nan)
-    if pick == "first":
-        return np.asarray(crossings[:, 0])
-    if pick == "last":
-        count = np.count_nonzero(~np.isnan(crossings), axis=1)
-        rows = np.arange(crossings.shape[0])
-        return np.where(count > 0, crossings[rows, np.maximum(count - 1, 0)], np.nan)
-    if pick == "exit":
-        k = 0 if origin_inside else 1
-        if crossings.shape[1] <= k:
-            return np.full(crossings.shape[0], np.nan)
-        return np.asarray(crossings[:, k])
-    raise GeometryError(f"unknown crossing pick {pick!r}; use 'first', 'last' or 'exit'")
-
-
 def ray_polygon_distances(
     origin: npt.ArrayLike, directions: npt.ArrayLike, polygon: npt.ArrayLike, pick: RayPick
 ) -> FloatArray:
-    """Distance along each ray to the picked outline crossing (NaN when none)."""
+    """Distance along each ray to the picked outline crossing (NaN when none), from the
+    crossings of :func:`ray_crossings`: ``first``, the nearest; ``last``, the farthest (the
+    outer boundary seen from the origin); ``exit``, the first that leaves the polygon
+    (the nearest when the origin is inside, else the second)."""
+    from dough_framework.ray_casting import PICKS, picked_crossings  # numba: 0.5 s to import
+
     poly = as_polygon(polygon)
-    inside = bool(points_in_polygon(np.asarray(origin, dtype=np.float64).reshape(1, 2), poly)[0])
-    return pick_crossing(ray_crossings(origin, directions, poly), pick, inside)
+    o = np.asarray(origin, dtype=np.float64).reshape(2)
+    d = _as_points(directions, "directions")
+    if pick not in PICKS:
+        raise GeometryError(f"unknown crossing pick {pick!r}; use 'first', 'last' or 'exit'")
+    t, ok = picked_crossings(o, d, poly, PICKS[pick])
+    if not ok:
+        raise GeometryError("ray directions must be finite and non-zero")
+    return np.asarray(t)
 
 
 def ray_polygon_distance(
@@ -190,7 +178,7 @@ def ray_polygon_distance(
 ) -> float | None:
     """Distance from ``origin`` along ``direction`` to an outline crossing, None if none.
 
-    ``pick`` as in :func:`pick_crossing`; the default ``last`` is the farthest crossing,
+    ``pick`` as in :func:`ray_polygon_distances`; the default ``last`` is the farthest crossing,
     i.e. where the ray finally leaves the shape.
     """
     t = ray_polygon_distances(

@@ -126,3 +126,25 @@ def test_bad_rays_raise() -> None:
         ray_polygon_distance([0.5, 0.5], [0.0, 0.0], SQUARE)
     with pytest.raises(DoughError):
         polygon_centroid(np.array([[0, 0], [1, 1], [2, 2]], float))
+
+
+def test_picked_distances_are_the_sorted_crossings_picks() -> None:
+    """The compiled picks against the sorted rows of ``ray_crossings`` (repeated
+    crossings at vertices included), from inside and outside."""
+    rng = np.random.default_rng(3)
+    for trial in range(200):
+        m = int(rng.integers(3, 60))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, m))
+        r = rng.integers(2, 8, m) if trial % 2 else rng.uniform(2, 8, m)
+        poly = np.round(np.column_stack([r * np.cos(ang), r * np.sin(ang)]), trial % 2 * 9)
+        origin = rng.integers(-9, 9, 2).astype(float)
+        dirs = rng.integers(-3, 4, (40, 2)).astype(float)
+        dirs = dirs[np.any(dirs != 0, axis=1)]
+        rows = ray_crossings(origin, dirs, poly)
+        count = np.count_nonzero(~np.isnan(rows), axis=1)
+        inside = points_in_polygon(origin, poly)[0]
+        last = np.where(count > 0, rows[np.arange(len(rows)), np.maximum(count - 1, 0)], np.nan)
+        exit_ = rows[:, 0 if inside else 1] if rows.shape[1] > 1 else rows[:, 0]
+        for pick, expected in (("first", rows[:, 0]), ("last", last), ("exit", exit_)):
+            got = ray_polygon_distances(origin, dirs, poly, pick)
+            assert np.array_equal(got, expected, equal_nan=True), (trial, pick)
