@@ -2,12 +2,13 @@
 
 :func:`distances` and :func:`nearest` return what ``cKDTree(points).query(queries, k)``
 returns, bit for bit: squared distances summed coordinate by coordinate (as cKDTree
-does), then the square root. The search bins the points on an xy grid and visits cells
-outward from each query, which for one frame's cloud (hundreds of points, neighbours
-close by) costs a third to a half of building and querying a tree. When the k-th and
-(k+1)-th nearest distances of some query tie, which neighbour cKDTree returns depends
-on its tree, so :func:`nearest` then hands the query to cKDTree itself. Points equally
-near inside the k may come in another order than cKDTree's (the callers take means and
+does), then the square root. The search bins the points on an xy grid and visits rings
+of cells outward from each query until the nearest unvisited cell (and, in z, the
+points' box) lies beyond the k-th distance found, which for one frame's cloud (hundreds
+of points, neighbours close by) costs a third to a half of building and querying a
+tree. When the k-th and (k+1)-th nearest distances of some query tie, which neighbour
+cKDTree returns depends on its tree, so :func:`nearest` then hands the query to cKDTree
+itself. Points equally near inside the k may come in another order than cKDTree's (the callers take means and
 medians).
 """
 
@@ -27,23 +28,14 @@ CELL_POINTS = 2.0
 
 
 @njit(cache=True)
-def _sq(q: FloatArray, p: FloatArray) -> float:  # pragma: no cover (compiled)
-    s = 0.0
-    for d in range(q.shape[0]):
-        u = q[d] - p[d]
-        s += u * u
-    return s
-
-
-@njit(cache=True)
 def _grid(
     queries: FloatArray, points: FloatArray, k: int, cell: float
 ) -> tuple[FloatArray, npt.NDArray[np.int64], bool]:  # pragma: no cover (compiled)
     """Squared distances and indices of the k nearest points of every query, nearest
     first, and whether some query's k-th and (k+1)-th nearest distances tie. The
     points are binned on an xy grid of ``cell``; each query visits rings of cells
-    outward until no unvisited point can be nearer."""
-    n, m = points.shape[0], queries.shape[0]
+    outward until no unvisited point can be nearer (:func:`_unvisited`)."""
+    n, m, dims = points.shape[0], queries.shape[0], points.shape[1]
     x0, y0 = points[:, 0].min(), points[:, 1].min()
     nx = int((points[:, 0].max() - x0) / cell) + 1
     ny = int((points[:, 1].max() - y0) / cell) + 1
@@ -56,6 +48,8 @@ def _grid(
         start[ids[i] + 1] += 1
     start = np.cumsum(start)
     members = np.argsort(ids, kind="mergesort")
+    binned = points[members]  # the points cell by cell
+    lo, hi = _bounds(points)
     keep = min(k + 1, n)  # one more than k: a tie at the k-th shows
     out_d = np.empty((m, k))
     out_i = np.empty((m, k), dtype=np.int64)
@@ -66,6 +60,10 @@ def _grid(
         q = queries[j]
         qx = int(np.floor((q[0] - x0) / cell))
         qy = int(np.floor((q[1] - y0) / cell))
+        gap = 0.0  # squared distance to the points' box in the coordinates after x, y
+        for d in range(2, q.shape[0]):
+            u = max(lo[d] - q[d], q[d] - hi[d], 0.0)
+            gap += u * u
         best_d[:] = np.inf
         count = 0
         r = 0
@@ -78,8 +76,10 @@ def _grid(
                         continue
                     g = gy * nx + gx
                     for s in range(start[g], start[g + 1]):
-                        c = members[s]
-                        d2 = _sq(q, points[c])
+                        d2 = 0.0  # summed coordinate by coordinate, as cKDTree does
+                        for d in range(dims):
+                            u = q[d] - binned[s, d]
+                            d2 += u * u
                         if count < keep or d2 < best_d[keep - 1]:
                             pos = min(count, keep - 1)
                             while pos > 0 and best_d[pos - 1] > d2:
@@ -87,11 +87,10 @@ def _grid(
                                 best_i[pos] = best_i[pos - 1]
                                 pos -= 1
                             best_d[pos] = d2
-                            best_i[pos] = c
+                            best_i[pos] = members[s]
                             count = min(count + 1, keep)
-            covered = qx - r <= 0 and qy - r <= 0 and qx + r >= nx - 1 and qy + r >= ny - 1
-            reach = r * cell * (1.0 - 1e-9)  # unvisited points lie at least this far in x or y
-            if covered or (count == keep and best_d[keep - 1] < reach * reach):
+            bound = _unvisited(q, x0, y0, cell, qx, qy, r, nx, ny, gap)
+            if bound == np.inf or (count == keep and best_d[keep - 1] < bound):
                 break
             r += 1
         if keep > k and best_d[k] == best_d[k - 1]:
@@ -99,6 +98,50 @@ def _grid(
         out_d[j] = best_d[:k]
         out_i[j] = best_i[:k]
     return out_d, out_i, tied
+
+
+@njit(cache=True)
+def _bounds(points: FloatArray) -> tuple[FloatArray, FloatArray]:  # pragma: no cover (compiled)
+    """The smallest and largest coordinates of the points."""
+    lo, hi = points[0].copy(), points[0].copy()
+    for i in range(1, points.shape[0]):
+        for d in range(points.shape[1]):
+            lo[d] = min(lo[d], points[i, d])
+            hi[d] = max(hi[d], points[i, d])
+    return lo, hi
+
+
+@njit(cache=True)
+def _unvisited(
+    q: FloatArray,
+    x0: float,
+    y0: float,
+    cell: float,
+    qx: int,
+    qy: int,
+    r: int,
+    nx: int,
+    ny: int,
+    gap: float,
+) -> float:  # pragma: no cover (compiled)
+    """A lower bound on the squared distance from ``q`` to every point in the grid's
+    cells outside rings 0..r around cell (qx, qy) (inf when there is none): the
+    distance to the nearest side of the visited square with grid cells beyond it, plus
+    ``gap``, shrunk to stay below the computed distances."""
+    fx, fy = q[0] - x0, q[1] - y0
+    near = np.inf
+    if qx - r > 0:
+        near = min(near, fx - (qx - r) * cell)
+    if qx + r < nx - 1:
+        near = min(near, (qx + r + 1) * cell - fx)
+    if qy - r > 0:
+        near = min(near, fy - (qy - r) * cell)
+    if qy + r < ny - 1:
+        near = min(near, (qy + r + 1) * cell - fy)
+    if near == np.inf:
+        return np.inf
+    near = max(near - 1e-9 * (abs(fx) + abs(fy) + (r + 1) * cell), 0.0)
+    return (near * near + gap) * (1.0 - 1e-9)
 
 
 def _search(
