@@ -8,8 +8,8 @@ points' box) lies beyond the k-th distance found, which for one frame's cloud (h
 of points, neighbours close by) costs a third to a half of building and querying a
 tree. When the k-th and (k+1)-th nearest distances of some query tie, which neighbour
 cKDTree returns depends on its tree, so :func:`nearest` then hands the query to cKDTree
-itself. Points equally near inside the k may come in another order than cKDTree's (the callers take means and
-medians).
+itself. Points equally near inside the k may come in another order than cKDTree's
+(the callers take means and medians).
 """
 
 from __future__ import annotations
