@@ -82,6 +82,34 @@ def test_offset_contour_matches_the_pixel_count() -> None:
     assert abs(polygon_signed_area(offset(pts, 0.5))) == pytest.approx(mask.sum(), rel=0.01)
 
 
+def _numpy_offset(poly: np.ndarray, distance: float) -> np.ndarray:
+    """``offset`` in numpy (the loops it compiles, array by array)."""
+    pts = poly.astype(np.float64)
+    edge = np.roll(pts, -1, axis=0) - pts
+    length = np.hypot(edge[:, 0], edge[:, 1])
+    keep = length > 0
+    if np.count_nonzero(keep) < 3:
+        return pts
+    pts, edge, length = pts[keep], edge[keep], length[keep]
+    sign = 1.0 if polygon_signed_area(pts) >= 0 else -1.0
+    n_out = sign * np.column_stack([edge[:, 1], -edge[:, 0]]) / length[:, None]
+    n_in = np.roll(n_out, 1, axis=0)
+    k = 1.0 + np.sum(n_in * n_out, axis=1)
+    return pts + distance * (n_in + n_out) / np.maximum(k, 0.5)[:, None]
+
+
+def test_offset_is_numpys_to_the_bit() -> None:
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        n = int(rng.integers(1, 80))
+        if trial % 2:  # a pixel walk: repeated vertices, right angles, reversals
+            poly = np.cumsum(rng.integers(-1, 2, (n, 2)), axis=0)
+        else:
+            poly = rng.normal(size=(n, 2)) * rng.uniform(1e-3, 1e3)
+        for distance in (0.5, -0.5, float(rng.normal())):
+            assert np.array_equal(offset(poly, distance), _numpy_offset(poly, distance))
+
+
 def test_ccw_orders_counter_clockwise() -> None:
     p = circle(0.03)
     assert polygon_signed_area(ccw(p[::-1])) > 0 and np.array_equal(ccw(p), p)

@@ -24,19 +24,18 @@ def offset(poly: FloatArray, distance: float) -> FloatArray:
     edge: ``offset(contour, 0.5)`` has the area of the pixels. ``fill`` uses
     ``offset(poly, -0.5)`` so that a filled polygon has its own area in pixels.
     """
+    from dough_framework.perception.offsets import edges, mitred  # numba: 0.5 s to import
+
     pts = poly.astype(np.float64)
-    edge = np.roll(pts, -1, axis=0) - pts
-    length = np.hypot(edge[:, 0], edge[:, 1])
+    edge, length = edges(pts)
     keep = length > 0
-    if np.count_nonzero(keep) < 3:
+    kept = np.count_nonzero(keep)
+    if kept < 3:
         return pts
-    pts, edge, length = pts[keep], edge[keep], length[keep]
+    if kept < len(pts):
+        pts, edge, length = pts[keep], edge[keep], length[keep]
     sign = 1.0 if polygon_signed_area(pts) >= 0 else -1.0
-    n_out = sign * np.column_stack([edge[:, 1], -edge[:, 0]]) / length[:, None]
-    n_in = np.roll(n_out, 1, axis=0)  # normal of the edge arriving at each vertex
-    k = 1.0 + np.sum(n_in * n_out, axis=1)
-    out: FloatArray = pts + distance * (n_in + n_out) / np.maximum(k, 0.5)[:, None]
-    return out
+    return mitred(pts, edge, length, sign, distance)
 
 
 def fill(shape: tuple[int, int], poly: FloatArray) -> BoolArray:
