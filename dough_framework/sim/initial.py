@@ -42,8 +42,9 @@ class InitialShape:
     offset_sigma_m: float = 0.0015
     wobble_m: float = 0.0006  # rim wobble amplitude (modes 2-4) and top tilt/dome
     #: 1-sigma (per axis) of how much higher the top is at the rim than at the centre
-    #: on one side: the re-moulded dough pressed down unevenly by hand.
-    tilt_sigma_m: float = 0.0022
+    #: on one side: the re-moulded dough pressed down unevenly by hand (measured on
+    #: exp01's Centroid-2D starts, docs/SIMULATOR.md, "Run-to-run spread").
+    tilt_sigma_m: float = 0.0009
 
     def __post_init__(self) -> None:
         check_params(self, "sensor.dough.")
