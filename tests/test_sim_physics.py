@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import binary_dilation, distance_transform_edt
 
 from dough_framework.errors import ConfigError
 from dough_framework.sim.dough import (
@@ -227,8 +227,9 @@ def roll_out(
 def test_backward_flow_thickens_the_dough_behind_s_and_keeps_the_volume() -> None:
     """The rolled strip pushes back: what leaves backward goes into the dough behind S
     (in the pin's lane, beyond its footprint at S), not onto the bare plate (there only
-    the final relaxation's creep off the thickened edge, hundredths of a mm), and the
-    stroke puts that much less ahead."""
+    the final relaxation's creep off the thickened edge, onto the plate cells touching
+    the dough and less than the edge gained), and the stroke puts that much less
+    ahead."""
     before, plain = roll_out(0.0)
     _, pushed = roll_out(0.3)
     xx, yy = before.xy()
@@ -238,7 +239,10 @@ def test_backward_flow_thickens_the_dough_behind_s_and_keeps_the_volume() -> Non
     assert gained > 0.05 * float(np.abs(plain.h - before.h).sum())
     assert np.array_equal(plain.h[behind], before.h[behind])  # no back flow: untouched
     bare = behind & (before.h == 0.0)
-    assert bare.any() and float(pushed.h[bare].max()) < 1e-4
+    rim = bare & binary_dilation(before.h > 0.0, structure=np.ones((3, 3), dtype=bool))
+    assert (bare & ~rim).any() and float(pushed.h[bare & ~rim].max()) < 1e-9
+    edge_gain = float((pushed.h - plain.h)[behind & (before.h > 0.0)].max())
+    assert float(pushed.h[rim].max()) < edge_gain
     assert abs(pushed.volume() / before.volume() - 1.0) < 1e-9
     ahead = xx > CENTRE[0] + 0.02
     assert float(pushed.h[ahead].sum()) < float(plain.h[ahead].sum())
