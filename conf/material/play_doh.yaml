@@ -2,8 +2,8 @@
 # Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow, back_reach_m.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean and spread curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.028, max height RMSE 2.09 mm, height at S RMSE 1.81 mm;
-# spread RMSE: iou 0.0232, max_height_mm 1.45, height_at_s_mm 0.766.
+# IoU RMSE 0.028, max height RMSE 1.95 mm, height at S RMSE 1.89 mm;
+# spread RMSE: iou 0.0222, max_height_mm 1.05, height_at_s_mm 0.822.
 defaults:
   - base
   - _self_
@@ -15,6 +15,7 @@ color_bgr:
 - 16.0
 flow_stress_pa: 29840.0
 rolling_stress_factor: 1.0
+compaction_factor: 1.0
 sink_slope: 0.4335
 reference_speed_m_s: 0.02
 rate_exponent: 0.3
@@ -24,6 +25,7 @@ granular: false
 bow_wave: 0.3322
 spring_back: 0.02
 crack_thickness_m: 0.0
+split_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
 spread: 0.27
@@ -39,14 +41,14 @@ fit:
   - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0283
-  max_height_rmse_mm: 2.091
-  height_at_s_rmse_mm: 1.815
+  iou_rmse: 0.0281
+  max_height_rmse_mm: 1.952
+  height_at_s_rmse_mm: 1.889
   sd_rmse:
-    iou: 0.0232
-    max_height_mm: 1.4532
-    height_at_s_mm: 0.7659
-  objective: 5.802
+    iou: 0.0222
+    max_height_mm: 1.0514
+    height_at_s_mm: 0.8224
+  objective: 5.487
   rolls_error: null
   median_rolls_error: null
   long_runs_error: null
