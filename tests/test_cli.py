@@ -64,6 +64,18 @@ def test_short_run_prints_one_line_per_iteration(tmp_path: Path) -> None:
     assert len(lines) == 3 and "IoU" in lines[0] and "STOP: max rolls" in lines[-1]
 
 
+def test_a_spread_fit_on_one_seed_is_refused_with_the_fix(tmp_path: Path) -> None:
+    """The spread is matched to standard deviations over runs: one seed has none, so
+    the search would see no spread at all and end at 0."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    proc = _dough(
+        "calibrate", "--logs", str(logs), "--fields", "spread", "--seeds", "3", cwd=tmp_path
+    )
+    assert proc.returncode != 0 and "Traceback" not in proc.stderr
+    assert "--fields spread" in proc.stderr and "--seeds 0,1,2,3,4,5" in proc.stderr
+
+
 def test_perceive_rejects_a_non_image_in_one_line(tmp_path: Path) -> None:
     bogus = tmp_path / "notes.png"
     bogus.write_text("this is not an image")

@@ -25,6 +25,7 @@ from dough_framework.workflows.calibration import (
     BOUNDS,
     FIT_FIELDS,
     QUANTITIES,
+    SPREAD_FIELDS,
     VALIDATION,
     Simulator,
     describe,
@@ -90,7 +91,11 @@ def add_parser(sub: Any) -> None:
     )
     parser.add_argument("--max-evals", type=int, default=30, help="simulations per material")
     parser.add_argument(
-        "--seeds", type=_ints, default=[0], help="seeds per condition while fitting"
+        "--seeds",
+        type=_ints,
+        default=None,
+        help="seeds per condition while fitting (default: 0; 0-5 when fitting 'spread', "
+        "which is matched to standard deviations over runs)",
     )
     parser.add_argument(
         "--report-seeds", type=_ints, default=[0, 1, 2], help="seeds for the reported fit error"
@@ -132,7 +137,9 @@ def run(args: argparse.Namespace) -> int:
     if args.max_evals < most + 1:
         raise ConfigError(f"--max-evals must allow at least one simplex ({most + 1} simulations)")
     args.fields = fields or None
-    fitting = Simulator(args.seeds, args.max_rolls, args.jobs)
+    fitting = Simulator(
+        _fitting_seeds(args.seeds, [] if args.evaluate else fields), args.max_rolls, args.jobs
+    )
     reporting = Simulator(args.report_seeds, None, args.jobs)
     try:
         for name in names:
@@ -143,6 +150,21 @@ def run(args: argparse.Namespace) -> int:
         fitting.close()
         reporting.close()
     return 0
+
+
+def _fitting_seeds(seeds: list[int] | None, fields: list[str]) -> list[int]:
+    """The seeds per condition of a search: a spread field is fitted to the sample
+    standard deviations over runs, so it needs two or more (six by default)."""
+    spread = [f for f in fields if f in SPREAD_FIELDS]
+    if seeds is None:
+        return list(range(6)) if spread else [0]
+    if spread and len(set(seeds)) < 2:
+        raise ConfigError(
+            f"--fields {','.join(spread)} is fitted to the spread over runs, which one seed "
+            "per condition does not have; pass two or more, e.g. --seeds 0,1,2,3,4,5 "
+            "(the default when fitting it)"
+        )
+    return seeds
 
 
 def _calibrate(
