@@ -36,9 +36,10 @@ def _grid(
     points are binned on an xy grid of ``cell``; each query visits rings of cells
     outward until no unvisited point can be nearer (:func:`_unvisited`)."""
     n, m, dims = points.shape[0], queries.shape[0], points.shape[1]
-    x0, y0 = points[:, 0].min(), points[:, 1].min()
-    nx = int((points[:, 0].max() - x0) / cell) + 1
-    ny = int((points[:, 1].max() - y0) / cell) + 1
+    lo, hi = _bounds(points)
+    x0, y0 = lo[0], lo[1]
+    nx = int((hi[0] - x0) / cell) + 1
+    ny = int((hi[1] - y0) / cell) + 1
     ids = np.empty(n, dtype=np.int64)
     start = np.zeros(nx * ny + 1, dtype=np.int64)
     for i in range(n):
@@ -49,7 +50,6 @@ def _grid(
     start = np.cumsum(start)
     members = np.argsort(ids, kind="mergesort")
     binned = points[members]  # the points cell by cell
-    lo, hi = _bounds(points)
     keep = min(k + 1, n)  # one more than k: a tie at the k-th shows
     out_d = np.empty((m, k))
     out_i = np.empty((m, k), dtype=np.int64)
