@@ -50,8 +50,10 @@ PARTS = {
 def physics_times(material: str, rolls: int) -> tuple[list[float], list[float]]:
     """Wall and CPU seconds of each of ``rolls`` strokes."""
     rng = np.random.default_rng(0)
-    field = moulded_cylinder(0.24, 0.001, CENTRE, InitialShape(), rng, 80.0)
-    physics = DoughPhysics(load_material(material))
+    params = load_material(material)
+    shape = InitialShape(height_m=params.moulded_height_m)
+    field = moulded_cylinder(0.24, 0.001, CENTRE, shape, rng, 80.0)
+    physics = DoughPhysics(params)
     xx, yy = field.xy()
     wall, cpu = [], []
     for k in range(rolls):

@@ -28,10 +28,13 @@ from dough_framework.types import FloatArray
 
 CENTRE = (0.172, 0.006)
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
+HEIGHT = 0.0168  # the paper's 1.6 cm cylinder (the presets mould theirs as exp01 measured)
 
 
 def dough(seed: int = 0, cell: float = 0.001) -> HeightField:
-    return moulded_cylinder(0.22, cell, CENTRE, InitialShape(), np.random.default_rng(seed))
+    return moulded_cylinder(
+        0.22, cell, CENTRE, InitialShape(height_m=HEIGHT), np.random.default_rng(seed)
+    )
 
 
 Stroke = tuple[tuple[float, float], tuple[float, float], float, bool]
@@ -145,7 +148,7 @@ def test_a_press_leaves_no_dough_inside_the_pin(name: str) -> None:
     underside (within what spring-back and the final relaxation move afterwards). On a
     flat-topped cylinder: a tilted top (the re-moulded default) can leave up to ~1.7 mm
     inside the pin's low side (docs/SIMULATOR.md, known misfits)."""
-    level = InitialShape(tilt_sigma_m=0.0)
+    level = InitialShape(height_m=HEIGHT, tilt_sigma_m=0.0)
     field = moulded_cylinder(0.22, 0.001, CENTRE, level, np.random.default_rng(0))
     result = DoughPhysics(load_material(name)).roll(field, CENTRE, CENTRE, 0.05)
     xx, yy = field.xy()

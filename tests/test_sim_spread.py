@@ -14,6 +14,8 @@ from dough_framework.perception.rig import target_center
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
 
+HEIGHT = 0.0168  # the paper's 1.6 cm cylinder
+
 
 def _rng(seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, 12]))
@@ -92,15 +94,15 @@ def _start(shape: InitialShape, seed: int, tilt_seed: int) -> np.ndarray:
 
 
 def test_no_tilt_leaves_the_start_bit_identical_whatever_the_tilt_stream() -> None:
-    shape = InitialShape(tilt_sigma_m=0.0)
+    shape = InitialShape(height_m=HEIGHT, tilt_sigma_m=0.0)
     assert np.array_equal(_start(shape, 0, 0), _start(shape, 0, 1))
     field = moulded_cylinder(0.1, 0.001, tuple(target_center()), shape, _rng(0))
     assert np.array_equal(field.h, _start(shape, 0, 0))
 
 
 def test_the_tilt_comes_from_its_own_stream_and_tilts_the_top() -> None:
-    flat = _start(InitialShape(tilt_sigma_m=0.0), 0, 0)
-    tilted = [_start(InitialShape(tilt_sigma_m=0.003), 0, k) for k in (0, 0, 1)]
+    flat = _start(InitialShape(height_m=HEIGHT, tilt_sigma_m=0.0), 0, 0)
+    tilted = [_start(InitialShape(height_m=HEIGHT, tilt_sigma_m=0.003), 0, k) for k in (0, 0, 1)]
     assert np.array_equal(tilted[0], tilted[1])
     assert not np.array_equal(tilted[0], tilted[2])
     # the same moulded blob (same main stream), only the top tilted: same footprint,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -198,3 +199,23 @@ def test_repeatability_jitters_every_stroke_from_its_own_stream() -> None:
 def test_a_negative_positioning_error_is_refused(name: str) -> None:
     with pytest.raises(ConfigError, match=name):  # when the params are built
         ArmParams(**{name: -0.001})
+
+
+def _volume_cm3(w: SimWorld) -> float:
+    w.capture()
+    return w.field.volume() * 1e6
+
+
+@pytest.mark.parametrize("material", ["play_doh", "plasticine", "kinetic_sand"])
+def test_each_material_is_moulded_as_tall_as_its_preset_says(material: str) -> None:
+    """The moulded cylinder takes the material's ``moulded_height_m`` (exp01's doughs
+    were moulded to different heights); ``sensor.dough.height_m`` overrides it."""
+    moulded = load_material(material).moulded_height_m
+    paper = 0.0168
+    default, given = world(material=material), world(material=material)
+    given.attach_scene(SceneParams(dough=replace(SceneParams().dough, height_m=paper)))
+    ratio = _volume_cm3(default) / _volume_cm3(given)
+    # the same draws, one cylinder taller: the volume grows about as the height does
+    assert ratio == pytest.approx(moulded / paper, rel=0.05)
+    if moulded != paper:
+        assert ratio != pytest.approx(1.0, abs=1e-6)

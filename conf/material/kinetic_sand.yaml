@@ -33,6 +33,7 @@ stick_fraction: 0.3743410715686902
 spread: 0.15
 back_flow: 0.0
 back_reach_m: 0.06
+moulded_height_m: 0.0168
 fit:
   fitted:
   - flow_stress_pa

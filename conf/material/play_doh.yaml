@@ -2,8 +2,8 @@
 # Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow, back_reach_m.
 # The other fields are priors (docs/SIMULATOR.md).
 # Fit error (mean and spread curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.028, max height RMSE 1.95 mm, height at S RMSE 1.89 mm;
-# spread RMSE: iou 0.0222, max_height_mm 1.05, height_at_s_mm 0.822.
+# IoU RMSE 0.018, max height RMSE 1.97 mm, height at S RMSE 2.47 mm;
+# spread RMSE: iou 0.0208, max_height_mm 0.973, height_at_s_mm 0.811.
 defaults:
   - base
   - _self_
@@ -13,24 +13,25 @@ color_bgr:
 - 51.0
 - 79.0
 - 16.0
-flow_stress_pa: 29840.0
+flow_stress_pa: 32997.1
 rolling_stress_factor: 1.0
 compaction_factor: 1.0
-sink_slope: 0.4335
+sink_slope: 0.417865
 reference_speed_m_s: 0.02
 rate_exponent: 0.3
 relax_angle_deg: 80.0
 cohesion_m: 0.0
 granular: false
-bow_wave: 0.3322
+bow_wave: 0.320996
 spring_back: 0.02
 crack_thickness_m: 0.0
 split_thickness_m: 0.0
 stick_probability: 0.0
 stick_fraction: 0.0
 spread: 0.27
-back_flow: 0.11
-back_reach_m: 0.06
+back_flow: 0.0607962
+back_reach_m: 0.0747193
+moulded_height_m: 0.0177
 fit:
   fitted:
   - flow_stress_pa
@@ -41,16 +42,16 @@ fit:
   - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
     sim N = 3
-  iou_rmse: 0.0281
-  max_height_rmse_mm: 1.952
-  height_at_s_rmse_mm: 1.889
+  iou_rmse: 0.0179
+  max_height_rmse_mm: 1.975
+  height_at_s_rmse_mm: 2.471
   sd_rmse:
-    iou: 0.0222
-    max_height_mm: 1.0514
-    height_at_s_mm: 0.8224
-  objective: 5.487
+    iou: 0.0208
+    max_height_mm: 0.9729
+    height_at_s_mm: 0.8112
+  objective: 5.444
   rolls_error: null
   median_rolls_error: null
   long_runs_error: null
   final_iou_error: null
-  evaluations: 12
+  evaluations: 24

@@ -2,9 +2,12 @@
 
 The paper moulds a 5.6 cm x 1.6 cm cylinder; the real logs start at 16-23 mm max
 height and IoU 0.30-0.32 against T4.0 (radius 50.8 mm), i.e. a blob of about 28 mm
-radius lying roughly centred on the target. The nominal shape here (27.3 mm radius,
-16.8 mm high, 39 cm^3 like the paper's cylinder) reads IoU 0.31 and 19 mm through the
-simulated camera and perception: the grid's walls (at most 80 deg) add a skirt. Each
+radius lying roughly centred on the target. The nominal shape here is 27.3 mm in
+radius; its height is the material's ``moulded_height_m`` unless ``height_m`` is set
+(exp01's doughs were moulded to different heights: 18.8 / 19.6 / 21.3 mm max at the
+start for Play-Doh / plasticine / kinetic sand; the paper's 16.8 mm cylinder, 39 cm^3,
+reads IoU 0.31 and 17.9 mm through the simulated camera and perception, the grid's
+walls (at most 80 deg) adding a skirt). Each
 run draws its own radius, height, edge rounding, centre offset and a few low-order
 wobbles of the rim and the top from the world's generator, so N = 3 runs differ.
 A re-moulded dough also sits tilted (``tilt_sigma_m``, drawn from a stream of its own
@@ -21,7 +24,7 @@ from dough_framework.errors import ConfigError
 from dough_framework.perception.rig import target_center
 from dough_framework.sim.heightfield import HeightField
 from dough_framework.sim.relax import relax
-from dough_framework.validation import check_params
+from dough_framework.validation import bounded, check_params
 
 #: Sub-samples per cell side when rasterising the outline (anti-aliased volume).
 _SUPERSAMPLE = 4
@@ -33,7 +36,8 @@ class InitialShape:
     (1 sigma) of its seeded variations."""
 
     radius_m: float = 0.0273
-    height_m: float = 0.0168
+    #: None: the material's ``moulded_height_m`` (each preset's from exp01's first rows).
+    height_m: float | None = bounded(None, gt=0.0)
     edge_radius_m: float = 0.004
     center_m: list[float] = field(default_factory=target_center)
     radius_sigma_m: float = 0.0003
@@ -88,6 +92,8 @@ def moulded_cylinder(
         )
     origin = (center[0] - (n - 1) * cell / 2, center[1] - (n - 1) * cell / 2)
     radius = shape.radius_m + shape.radius_sigma_m * rng.standard_normal()
+    if shape.height_m is None:
+        raise ConfigError("sensor.dough.height_m is not set; give a height in metres")
     height = shape.height_m + shape.height_sigma_m * rng.standard_normal()
     edge = float(
         np.clip(

@@ -121,6 +121,10 @@ class MaterialParams:
     #: How far (m) behind the rolled strip's rear the backward flow spreads into the
     #: dough (the extrusion length of the shove; the dough beyond stays as it was).
     back_reach_m: float = 0.06
+    #: Height (m) of the cylinder this material is moulded into at the start of a
+    #: simulated run (``sensor.dough.height_m`` overrides it): 16.8 mm is the paper's
+    #: 1.6 cm cylinder; the presets set what exp01's first rows measured.
+    moulded_height_m: float = 0.0168
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
@@ -142,6 +146,7 @@ class MaterialParams:
             ("stick_fraction", 0 <= self.stick_fraction <= 0.5, "in [0, 0.5]"),
             ("back_flow", 0 <= self.back_flow < 1, "in [0, 1)"),
             ("back_reach_m", self.back_reach_m > 0, "> 0"),
+            ("moulded_height_m", self.moulded_height_m > 0, "> 0"),
             ("spread", math.isfinite(self.spread) and self.spread >= 0, "finite and >= 0"),
         )
         for key, ok, rule in checks:

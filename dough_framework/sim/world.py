@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -136,11 +136,14 @@ class SimWorld:
         scene = self.scene or SceneParams()
         arm = self.arm_params or ArmParams()
         centre = (float(scene.dough.center_m[0]), float(scene.dough.center_m[1]))
+        dough = scene.dough
+        if dough.height_m is None:  # as tall as the material is moulded
+            dough = replace(dough, height_m=self.material.moulded_height_m)
         self.field: HeightField = moulded_cylinder(
             scene.grid_size_m,
             scene.grid_cell_m,
             centre,
-            scene.dough,
+            dough,
             self._rng,
             _WALL_ANGLE_DEG,
             self._initial_rng,
