@@ -1,9 +1,9 @@
 # plasticine: calibrated by `dough calibrate` against the real exp01 logs.
 # Fitted: flow_stress_pa, rolling_stress_factor, sink_slope, bow_wave, back_flow, spread, back_reach_m.
 # The other fields are priors (docs/SIMULATOR.md).
-# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5]):
-# IoU RMSE 0.026, max height RMSE 1.23 mm, height at S RMSE 0.96 mm;
-# spread RMSE: iou 0.0198, max_height_mm 1.07, height_at_s_mm 0.692.
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]):
+# IoU RMSE 0.024, max height RMSE 1.22 mm, height at S RMSE 1.03 mm;
+# spread RMSE: iou 0.0194, max_height_mm 1.03, height_at_s_mm 0.688.
 defaults:
   - base
   - _self_
@@ -42,15 +42,15 @@ fit:
   - spread
   - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 6
-  iou_rmse: 0.0262
-  max_height_rmse_mm: 1.235
-  height_at_s_rmse_mm: 0.956
+    sim N = 10
+  iou_rmse: 0.0239
+  max_height_rmse_mm: 1.222
+  height_at_s_rmse_mm: 1.034
   sd_rmse:
-    iou: 0.0198
-    max_height_mm: 1.0667
-    height_at_s_mm: 0.6918
-  objective: 4.168
+    iou: 0.0194
+    max_height_mm: 1.0269
+    height_at_s_mm: 0.688
+  objective: 4.09
   rolls_error: null
   median_rolls_error: null
   long_runs_error: null

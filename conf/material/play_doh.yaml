@@ -1,9 +1,9 @@
 # play_doh: calibrated by `dough calibrate` against the real exp01 logs.
 # Fitted: flow_stress_pa, sink_slope, bow_wave, spread, back_flow, back_reach_m.
 # The other fields are priors (docs/SIMULATOR.md).
-# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2]):
-# IoU RMSE 0.018, max height RMSE 1.97 mm, height at S RMSE 2.47 mm;
-# spread RMSE: iou 0.0208, max_height_mm 0.973, height_at_s_mm 0.811.
+# Fit error (mean and spread curves of all start methods, seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]):
+# IoU RMSE 0.020, max height RMSE 1.84 mm, height at S RMSE 2.38 mm;
+# spread RMSE: iou 0.0205, max_height_mm 0.841, height_at_s_mm 0.78.
 defaults:
   - base
   - _self_
@@ -41,15 +41,15 @@ fit:
   - back_flow
   - back_reach_m
   data: exp01 (T4.0, end target, no shrink; centroid_2d, centroid_3d, highest_point);
-    sim N = 3
-  iou_rmse: 0.0179
-  max_height_rmse_mm: 1.975
-  height_at_s_rmse_mm: 2.471
+    sim N = 10
+  iou_rmse: 0.0197
+  max_height_rmse_mm: 1.837
+  height_at_s_rmse_mm: 2.378
   sd_rmse:
-    iou: 0.0208
-    max_height_mm: 0.9729
-    height_at_s_mm: 0.8112
-  objective: 5.444
+    iou: 0.0205
+    max_height_mm: 0.8408
+    height_at_s_mm: 0.7801
+  objective: 5.231
   rolls_error: null
   median_rolls_error: null
   long_runs_error: null
