@@ -28,7 +28,8 @@ from dough_framework.types import FloatArray
 
 CENTRE = (0.172, 0.006)
 MATERIALS = ("play_doh", "plasticine", "kinetic_sand")
-HEIGHT = 0.0168  # the paper's 1.6 cm cylinder (the presets mould theirs as exp01 measured)
+#: The paper's 1.6 cm cylinder (the presets mould theirs as exp01 measured).
+HEIGHT = MaterialParams().moulded_height_m
 
 
 def dough(seed: int = 0, cell: float = 0.001) -> HeightField:

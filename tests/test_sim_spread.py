@@ -14,7 +14,7 @@ from dough_framework.perception.rig import target_center
 from dough_framework.sim.initial import InitialShape, moulded_cylinder
 from dough_framework.sim.materials import MaterialParams, load_material, material_names
 
-HEIGHT = 0.0168  # the paper's 1.6 cm cylinder
+HEIGHT = MaterialParams().moulded_height_m  # the paper's 1.6 cm cylinder
 
 
 def _rng(seed: int) -> np.random.Generator:

@@ -13,7 +13,7 @@ from dough_framework.errors import ConfigError
 from dough_framework.kernel import run_episode
 from dough_framework.perception.targets import CircleTargetParams, design_outline
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
-from dough_framework.sim.materials import load_material
+from dough_framework.sim.materials import MaterialParams, load_material
 from dough_framework.sim.world import ArmParams, SceneParams, SimWorld
 from dough_framework.types import Stroke
 
@@ -211,7 +211,7 @@ def test_each_material_is_moulded_as_tall_as_its_preset_says(material: str) -> N
     """The moulded cylinder takes the material's ``moulded_height_m`` (exp01's doughs
     were moulded to different heights); ``sensor.dough.height_m`` overrides it."""
     moulded = load_material(material).moulded_height_m
-    paper = 0.0168
+    paper = MaterialParams().moulded_height_m  # the paper's 1.6 cm cylinder
     default, given = world(material=material), world(material=material)
     given.attach_scene(SceneParams(dough=replace(SceneParams().dough, height_m=paper)))
     ratio = _volume_cm3(default) / _volume_cm3(given)
