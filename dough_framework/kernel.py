@@ -116,12 +116,20 @@ class Kernel:
                 devices = self._build(stack)
                 self.stop_reason = self._loop(devices)
             except KeyboardInterrupt:
-                self.stop_reason = "interrupted"
-                current = self._current
-                if current is not None and current.plan is not None:  # a stroke may be out
-                    self._finish(_replace(current, stop_reason="interrupted"))
+                self._interrupted()
                 raise
+            except Exception as exc:
+                if not _caused_by_interrupt(exc):
+                    raise
+                self._interrupted()  # Ctrl-C landed inside a library's callback
+                raise KeyboardInterrupt from exc
         return RunResult(self.records, self.stop_reason, self.target, self.ctx.output_dir)
+
+    def _interrupted(self) -> None:
+        self.stop_reason = "interrupted"
+        current = self._current
+        if current is not None and current.plan is not None:  # a stroke may be out
+            self._finish(_replace(current, stop_reason="interrupted"))
 
     def _end(self) -> None:
         self.pm.hook.dough_run_end(
@@ -205,6 +213,20 @@ class Kernel:
                 return str(self._finish(_replace(record, stop_reason=failed)))
             self._finish(record)
             iteration += 1
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised because of a KeyboardInterrupt: a library that calls
+    back into Python (numba loading a cached function, for one) wraps the interrupt in
+    its own error, e.g. SystemError."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
 
 
 def _replace(record: IterationRecord, **changes: Any) -> IterationRecord:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -106,21 +107,39 @@ def test_stop_plugin_ends_the_run(tmp_path: Path) -> None:
     assert len(result.records) == 2
 
 
+def _ctrl_c_in_a_callback() -> None:
+    """What numba does when Ctrl-C lands while it loads a cached function."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as exc:
+        raise SystemError(
+            "<function _numba_unpickle> returned a result with an exception set"
+        ) from exc
+
+
 class _InterruptAfterFirstRoll:
-    def __init__(self) -> None:
+    def __init__(self, interrupt: Callable[[], None]) -> None:
+        self.interrupt = interrupt
         self.ended: list[tuple[str, int]] = []
 
     @hookimpl
     def dough_after_roll(self, record: IterationRecord, result: RollResult, ctx: Any) -> None:
-        raise KeyboardInterrupt
+        self.interrupt()
 
     @hookimpl
     def dough_run_end(self, ctx: Any, records: list[IterationRecord], stop_reason: str) -> None:
         self.ended.append((stop_reason, len(records)))
 
 
-def test_interrupt_keeps_records_and_tells_observers(tmp_path: Path) -> None:
-    spy = _InterruptAfterFirstRoll()
+def _ctrl_c() -> None:
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("interrupt", [_ctrl_c, _ctrl_c_in_a_callback], ids=["bare", "wrapped"])
+def test_interrupt_keeps_records_and_tells_observers(
+    tmp_path: Path, interrupt: Callable[[], None]
+) -> None:
+    spy = _InterruptAfterFirstRoll(interrupt)
     with pytest.raises(KeyboardInterrupt):
         _run(tmp_path, ["max_rolls=5"], spy)
     assert spy.ended == [("interrupted", 1)]
