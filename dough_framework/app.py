@@ -30,7 +30,13 @@ from dough_framework.config import RunParams
 from dough_framework.errors import DoughError
 from dough_framework.experiments import ray_launcher, sweep_cache, sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
-from dough_framework.hydra_front import completion_line, help_node, hidden_removed, hydra_argv
+from dough_framework.hydra_front import (
+    completion_line,
+    help_node,
+    hidden_removed,
+    hydra_argv,
+    refuse_hidden,
+)
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.registry import KINDS
@@ -128,6 +134,7 @@ def hydra_run(cfg: DictConfig) -> float | None:
 
 def _run(cfg: DictConfig, output_dir: Path, multirun: bool, pm: DoughPluginManager) -> float | None:
     try:
+        refuse_hidden(HydraConfig.get().runtime.choices)  # e.g. material=base
         check_params(cfg)  # every number finite and in its declared range, key named
         result = run_episode(resolved(cfg), output_dir, pm)
     except DoughError as exc:

@@ -17,6 +17,7 @@ the ``dough`` command, and a command line Hydra can parse.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from importlib.resources import files
 from pathlib import Path
 from typing import Any, NoReturn
@@ -24,6 +25,7 @@ from typing import Any, NoReturn
 from hydra._internal.utils import get_args_parser
 from omegaconf import OmegaConf
 
+from dough_framework.errors import ConfigError
 from dough_framework.registry import KINDS
 
 CONF_DIR = Path(str(files("dough_framework.conf")))
@@ -152,6 +154,24 @@ def hidden_removed(candidates: str) -> str:
     sep = "\n" if "\n" in candidates.strip() else " "
     kept = [c for c in candidates.split() if c.lstrip("+~") not in hidden]
     return sep.join(kept)
+
+
+def refuse_hidden(choices: Mapping[str, Any]) -> None:
+    """Raise ConfigError when the run's config-group ``choices`` pick one of the
+    :data:`HIDDEN_OPTIONS` (``material=base`` is the schema the presets extend: its
+    defaults are no calibrated material, and it would be labelled Play-Doh)."""
+    for group, name in sorted(HIDDEN_OPTIONS):
+        if choices.get(group) == name:
+            presets = sorted(
+                f.stem
+                for f in (CONF_DIR / group).glob("*.yaml")
+                if (group, f.stem) not in HIDDEN_OPTIONS
+            )
+            raise ConfigError(
+                f"{group}={name} is the schema the {group} presets extend, not a {group}: "
+                f"pick one of {', '.join(presets)}, or write your own "
+                f"conf/{group}/<name>.yaml that starts with `defaults: [{name}, _self_]`"
+            )
 
 
 def completion_line(line: str, commands: list[str]) -> tuple[str | None, list[str]]:

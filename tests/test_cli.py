@@ -45,6 +45,14 @@ def test_unknown_option_prints_the_available_ones(tmp_path: Path) -> None:
     assert "highest_point" in proc.stderr and "Traceback" not in proc.stderr
 
 
+def test_the_material_schema_is_refused_with_the_presets_named(tmp_path: Path) -> None:
+    proc = _dough("run", "material=base", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "material=base is the schema" in proc.stderr and "Traceback" not in proc.stderr
+    assert "kinetic_sand, plasticine, play_doh" in proc.stderr
+    assert not (tmp_path / "run" / "log.csv").exists()
+
+
 def test_wrong_param_type_names_the_key(tmp_path: Path) -> None:
     proc = _dough("run", "t_max=soon", cwd=tmp_path)
     assert proc.returncode != 0
