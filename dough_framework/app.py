@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dough_framework import compose_once
 from dough_framework.config import RunParams
-from dough_framework.errors import DoughError
+from dough_framework.errors import ConfigError, DoughError
 from dough_framework.experiments import ray_launcher, sweep_cache, sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
 from dough_framework.hydra_front import (
@@ -36,6 +36,7 @@ from dough_framework.hydra_front import (
     hidden_removed,
     hydra_argv,
     refuse_hidden,
+    refuse_unknown_observers,
 )
 from dough_framework.kernel import run_episode
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
@@ -163,6 +164,11 @@ def _run(cfg: DictConfig, output_dir: Path, multirun: bool, pm: DoughPluginManag
 def main(overrides: list[str]) -> int:
     """``dough run [overrides]``: compose the config and run (or sweep with ``-m``)."""
     pm = build_plugin_manager()
+    try:
+        refuse_unknown_observers(overrides, pm.registry("observers").names())
+    except ConfigError as exc:
+        print(f"dough run: error: {exc}", file=sys.stderr)
+        return 2
     store_configs(pm)
     ConfigStore.instance().store(group="hydra/help", name="dough", node=help_node(pm))
     _MAIN_PM[:] = [pm]

@@ -23,6 +23,8 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from hydra._internal.utils import get_args_parser
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import ChoiceSweep
 from omegaconf import OmegaConf
 
 from dough_framework.errors import ConfigError
@@ -172,6 +174,33 @@ def refuse_hidden(choices: Mapping[str, Any]) -> None:
                 f"pick one of {', '.join(presets)}, or write your own "
                 f"conf/{group}/<name>.yaml that starts with `defaults: [{name}, _self_]`"
             )
+
+
+def _names(value: Any) -> list[str]:
+    """The option names in an override's value: a name, a list, a sweep of them."""
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, (list, tuple)):
+        return [n for item in value for n in _names(item)]
+    return _names(value.list) if isinstance(value, ChoiceSweep) else []
+
+
+def refuse_unknown_observers(overrides: list[str], known: list[str]) -> None:
+    """Raise ConfigError naming an observer of ``observers=[..]`` or ``+observers=x``
+    that no plugin registers: for a list group, Hydra's own message names no options.
+    Overrides that do not parse are left to Hydra, which reports them."""
+    lines = [o for o in overrides if o.split("=", 1)[0].lstrip("+~") == "observers"]
+    try:
+        parsed = OverridesParser.create().parse_overrides(lines)
+    except Exception:  # a syntax error: Hydra's message says where
+        return
+    for override in parsed:
+        for name in _names(override.value()):
+            if name not in known:
+                raise ConfigError(
+                    f"unknown observer {name!r}; available: {', '.join(sorted(known))} "
+                    "(observers=[a,b] replaces the list, +observers=x adds one)"
+                )
 
 
 def completion_line(line: str, commands: list[str]) -> tuple[str | None, list[str]]:

@@ -53,6 +53,14 @@ def test_the_material_schema_is_refused_with_the_presets_named(tmp_path: Path) -
     assert not (tmp_path / "run" / "log.csv").exists()
 
 
+def test_an_unknown_observer_is_refused_with_the_available_ones(tmp_path: Path) -> None:
+    for override in ("observers=[progress,recordr]", "+observers=recordr"):
+        proc = _dough("run", override, cwd=tmp_path)
+        assert proc.returncode == 2, override
+        assert "unknown observer 'recordr'" in proc.stderr, override
+        assert "recorder" in proc.stderr and "Traceback" not in proc.stderr
+
+
 def test_wrong_param_type_names_the_key(tmp_path: Path) -> None:
     proc = _dough("run", "t_max=soon", cwd=tmp_path)
     assert proc.returncode != 0
