@@ -75,6 +75,13 @@ def _defaults() -> dict[str, str]:
     return found
 
 
+def _presets(group: str) -> list[Path]:
+    """The preset files of a config group that users choose from (sorted; the
+    :data:`HIDDEN_OPTIONS` left out)."""
+    found = sorted((CONF_DIR / group).glob("*.yaml"))
+    return [f for f in found if (group, f.stem) not in HIDDEN_OPTIONS]
+
+
 def _short(text: str, width: int = 72) -> str:
     text = " ".join(text.split())
     return text if len(text) <= width else text[: width - 3].rstrip() + "..."
@@ -95,8 +102,7 @@ def help_text(pm: Any) -> str:
         entries = [(e.name, e.description) for e in pm.registry(kind).entries()]
         groups.append((group, "", entries))
     for group, note in PRESET_GROUPS.items():
-        presets = sorted((CONF_DIR / group).glob("*.yaml"))
-        options = [(f.stem, _first_comment(f).removeprefix(f"{f.stem}: ")) for f in presets]
+        options = [(f.stem, _first_comment(f).removeprefix(f"{f.stem}: ")) for f in _presets(group)]
         groups.append((group, note, options))
     for group, note, options in groups:
         chosen = set(defaults.get(group, "").split(","))
@@ -164,11 +170,7 @@ def refuse_hidden(choices: Mapping[str, Any]) -> None:
     defaults are no calibrated material, and it would be labelled Play-Doh)."""
     for group, name in sorted(HIDDEN_OPTIONS):
         if choices.get(group) == name:
-            presets = sorted(
-                f.stem
-                for f in (CONF_DIR / group).glob("*.yaml")
-                if (group, f.stem) not in HIDDEN_OPTIONS
-            )
+            presets = [f.stem for f in _presets(group)]
             raise ConfigError(
                 f"{group}={name} is the schema the {group} presets extend, not a {group}: "
                 f"pick one of {', '.join(presets)}, or write your own "
