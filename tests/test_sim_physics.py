@@ -177,34 +177,102 @@ def outside_area_cm2(field: HeightField, r: FloatArray) -> float:
     return float(np.count_nonzero((field.h > 0.0005) & (r > 0.0445))) * field.cell**2 * 1e4
 
 
-def push_back(field: HeightField, reach: float, side: bool, name: str) -> RollPhysics:
+def push_back(
+    field: HeightField, reach: float, side: bool, name: str, friction: float | None = None
+) -> RollPhysics:
     """A shrink push on the plate as the shrink plugins plan it: the pushing surface
-    from the lobe's tip to 4 mm inside the outline, the pin centre behind it."""
+    from the lobe's tip to 4 mm inside the outline, the pin centre behind it.
+    ``friction`` is the plate's (None: the plate holds the dough, as in the presets)."""
     offset = 0.0295 if side else 0.010
     tip = 0.1 + 0.0445 + reach
     start = (tip + offset, 0.1)
     end = (tip - (reach + 0.004) + offset, 0.1)
-    physics = DoughPhysics(load_material(name))
+    material = dataclasses.replace(load_material(name), plate_friction=friction)
+    physics = DoughPhysics(material)
     return physics.roll(field, start, end, 0.06, side, rng=np.random.default_rng(0))
 
 
 @pytest.mark.parametrize("name", ["play_doh", "plasticine"])
-def test_a_side_push_bulldozes_a_cohesive_spill_back(name: str) -> None:
+def test_a_side_push_bulldozes_a_spill_the_plate_holds_back(name: str) -> None:
     """The end face meets the dough edge-on: it does not ride up, it pushes the lobe
-    (the whole layer, dragged along below the face) back inside."""
+    (the whole layer, dragged along below the face) back inside, when the plate holds
+    the rest of the dough in place."""
     field, r, reach = spilled_disc()
     before, volume = outside_area_cm2(field, r), field.volume()
     result = push_back(field, reach, side=True, name=name)
     assert result.displaced_m3 > 3e-6  # about the lobe outside and the strip it crossed
+    assert result.slid_m == 0.0
     assert outside_area_cm2(field, r) < 0.25 * before
     assert field.volume() == pytest.approx(volume, rel=1e-9)
+
+
+def far_edge(field: HeightField) -> float:
+    """The x of the dough's edge on the side away from the lobe (the -x side)."""
+    xx, yy = field.xy()
+    return float(xx[(field.h > 0.0005) & (np.abs(yy - 0.1) < 0.002)].min())
+
+
+@pytest.mark.parametrize("name", ["play_doh", "plasticine"])
+def test_a_side_push_slides_the_dough_its_weight_cannot_hold(name: str) -> None:
+    """On a plate of friction 0.5 the 6 mm disc is held with well under a newton,
+    less than bulldozing the lobe takes: the face plows the thin start of the
+    lobe, then the whole body slides ahead of it for the rest of the push, so the far
+    side moves out by as much and the lobe keeps most of its area outside."""
+    field, r, reach = spilled_disc()
+    before, volume, edge = outside_area_cm2(field, r), field.volume(), far_edge(field)
+    result = push_back(field, reach, side=True, name=name, friction=0.5)
+    push = reach + 0.004
+    assert 0.5 * push < result.slid_m <= push + 0.001
+    assert far_edge(field) == pytest.approx(edge - result.slid_m, abs=0.0011)
+    assert outside_area_cm2(field, r) > 0.5 * before
+    assert field.volume() == pytest.approx(volume, rel=1e-12)
+    assert field.h.min() >= 0.0
+
+
+@pytest.mark.parametrize("name", ["play_doh", "plasticine"])
+def test_more_plate_friction_plows_longer_before_the_dough_slides(name: str) -> None:
+    """The slide starts where the column ahead of the face costs more than friction
+    times weight: the higher the friction, the more the face plows first and the less
+    is left to slide, down to none once friction holds the dough (the same field as
+    a plate that always holds it, the presets' None)."""
+    slid, plowed, fields = [], [], []
+    for friction in (0.0, 2.0, 10.0, 20.0, 1e3, None):
+        field, _, reach = spilled_disc()
+        result = push_back(field, reach, side=True, name=name, friction=friction)
+        slid.append(result.slid_m)
+        plowed.append(result.displaced_m3)
+        fields.append(field.h)
+    assert slid == sorted(slid, reverse=True) and slid[0] > slid[2] and slid[-2] == 0.0
+    assert plowed == sorted(plowed) and plowed[0] < plowed[-1]
+    assert np.array_equal(fields[-2], fields[-1])
+
+
+def test_rolls_forward_pushes_and_sand_never_slide() -> None:
+    """Only a cohesive dough pushed along the axis slides: a roll presses the dough
+    onto the plate, the round side rides over it, and sand fails ahead of the face;
+    for those, a frictionless plate gives the same field bit for bit."""
+    for name, side, z in (
+        ("play_doh", False, 0.054),
+        ("play_doh", False, 0.06),
+        ("kinetic_sand", True, 0.06),
+    ):
+        fields = []
+        for friction in (0.0, None):
+            material = dataclasses.replace(load_material(name), plate_friction=friction)
+            field = dough()
+            physics = DoughPhysics(material)
+            end = (CENTRE[0] + 0.04, CENTRE[1])
+            result = physics.roll(field, CENTRE, end, z, side, rng=np.random.default_rng(1))
+            assert result.slid_m == 0.0 and result.displaced_m3 > 0.0
+            fields.append(field.h)
+        assert np.array_equal(fields[0], fields[1]), name
 
 
 @pytest.mark.parametrize("name", MATERIALS)
 def test_a_forward_push_rides_over_what_a_side_push_moves(name: str) -> None:
     """The pin's round side is a ramp: pushed on the plate it rolls up onto the dough
-    and moves far less than the flat end face does (the paper's Forward- vs
-    Side-Shrink)."""
+    and moves far less than the flat end face bulldozes where the plate holds the
+    dough (the paper's Forward- vs Side-Shrink)."""
     moved = {}
     for side in (False, True):
         field, r, reach = spilled_disc()

@@ -34,6 +34,8 @@ spread: 0.15
 back_flow: 0.0
 back_reach_m: 0.06
 moulded_height_m: 0.0168
+density_kg_m3: 1600.0
+plate_friction: null
 fit:
   fitted:
   - flow_stress_pa

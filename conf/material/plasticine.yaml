@@ -32,6 +32,8 @@ spread: 0.36
 back_flow: 0.0148674
 back_reach_m: 0.0665446
 moulded_height_m: 0.0183
+density_kg_m3: 1800.0
+plate_friction: null
 fit:
   fitted:
   - flow_stress_pa

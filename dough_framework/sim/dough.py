@@ -40,6 +40,9 @@ per sub-step:
    edge-on: the cells its rim sweeps push back horizontally (no part in the vertical
    balance), everything they lose goes ahead of the face (a cohesive dough's whole
    column: the part below the face is dragged along), and nothing lands under the pin.
+   On a plate with a ``plate_friction``, once bulldozing would cost more than the
+   friction on the body's weight the sweep stops and the body slides ahead of the face
+   for the rest of the push instead (:mod:`dough_framework.sim.slide`).
 4. Relax: every fourth sub-step, one sweep of slope relaxation
    (:mod:`dough_framework.sim.relax`) of the material moved so far, contact frozen. A
    granular material relaxes everywhere around the contact: the sand the pin disturbs
@@ -72,6 +75,7 @@ from dough_framework.sim.materials import MaterialParams
 from dough_framework.sim.pin import Pin
 from dough_framework.sim.press import ArmSpring
 from dough_framework.sim.relax import relax, settle
+from dough_framework.sim.slide import slide_ahead, slide_resistance
 from dough_framework.sim.sweep import PAD, nearest_free, spread_into, sweep
 from dough_framework.types import BoolArray, FloatArray
 
@@ -88,12 +92,14 @@ SPLIT_HALF_WIDTH_M = 0.003
 @dataclass(frozen=True)
 class RollPhysics:
     """What one stroke did: the press at S (force N, pin-bottom height m), the largest
-    force during the sweep and the volume (m^3) displaced from under the pin in total."""
+    force during the sweep, the volume (m^3) displaced from under the pin in total and
+    how far (m) a push along the axis slid the dough on the plate."""
 
     press_force_n: float
     pin_bottom_z: float
     max_force_n: float
     displaced_m3: float
+    slid_m: float = 0.0
 
     @property
     def touched(self) -> bool:
@@ -186,7 +192,12 @@ class DoughPhysics:
         # a viscous dough flows away from under the pin at a rate (per second); a
         # rate-independent material (rate_exponent 0) sinks per unit of travel
         sink = mat.sink_slope / pace if mat.rate_exponent > 0.0 else mat.sink_slope
-        press_force, press_z, max_force, displaced = sweep(
+        slide_force = math.inf
+        if pin_along_motion:  # what holds the dough the end face meets in its path
+            in_path = (np.abs(s_r0) <= pin.radius) & (s_a0 >= -0.5 * pin.length)
+            in_path &= s_a0 <= length + 0.5 * pin.length
+            slide_force = slide_resistance(field, in_path, (r0, c0), mat)
+        press_force, press_z, max_force, displaced, plowed = sweep(
             win,
             before,
             touched,
@@ -224,11 +235,19 @@ class DoughPhysics:
                 mat.back_reach_m,
             ),
             (self.arm.stiffness_n_per_m, self.arm.force_cap_n),
+            slide_force,
         )
-        if displaced == 0.0:
-            return RollPhysics(press_force, press_z, 0.0, 0.0)
-        if mat.spring_back > 0.0:
+        if displaced > 0.0 and mat.spring_back > 0.0:
             self._spring_back(win, before, touched)
+        slid = 0.0
+        if plowed < length:  # the face stopped plowing: the body slides the rest
+            face = s_a0 - plowed >= 0.5 * pin.length - pin.end_radius - cell
+            ahead = face & (s_a0 - plowed <= 0.5 * pin.length + 2 * cell)
+            ahead &= np.abs(s_r0) <= pin.radius
+            rest = length - plowed
+            slid = slide_ahead(field, ahead, (r0, c0), (rest * ux, rest * uy))
+        if displaced == 0.0 and slid == 0.0:
+            return RollPhysics(press_force, press_z, 0.0, 0.0)
         torn = np.zeros(win.shape, dtype=bool)  # a crack stays open through the settling
         if mat.crack_thickness_m > 0.0:
             torn = self._crack(win, before, touched)
@@ -253,7 +272,7 @@ class DoughPhysics:
             max_sweeps=_FINAL_SWEEPS,
             tol=_FINAL_TOL,
         )
-        return RollPhysics(press_force, press_z, max_force, displaced)
+        return RollPhysics(press_force, press_z, max_force, displaced, slid)
 
     # ------------------------------------------------------------------ pieces
     def _spring_back(self, win: FloatArray, before: FloatArray, touched: BoolArray) -> None:

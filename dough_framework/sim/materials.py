@@ -125,6 +125,15 @@ class MaterialParams:
     #: simulated run (``sensor.dough.height_m`` overrides it): 16.8 mm is the paper's
     #: 1.6 cm cylinder; the presets set what exp01's first rows measured.
     moulded_height_m: float = 0.0168
+    #: Density (kg/m^3): the weight that alone holds the dough on the plate when the
+    #: pin's end face pushes it sideways (Side-Shrink).
+    density_kg_m3: float = 1400.0
+    #: Coulomb friction between the material and the plate, or None: the plate holds
+    #: the dough (the presets: the rig's friction was never measured). Pushed along
+    #: the pin's axis, a cohesive body slides as a whole once bulldozing the column
+    #: ahead of the end face costs more than ``plate_friction * weight``
+    #: (:mod:`dough_framework.sim.slide`; a granular material never slides).
+    plate_friction: float | None = None
     fit: MaterialFit = field(default_factory=MaterialFit)
 
     def __post_init__(self) -> None:
@@ -147,6 +156,12 @@ class MaterialParams:
             ("back_flow", 0 <= self.back_flow < 1, "in [0, 1)"),
             ("back_reach_m", self.back_reach_m > 0, "> 0"),
             ("moulded_height_m", self.moulded_height_m > 0, "> 0"),
+            ("density_kg_m3", 0 < self.density_kg_m3 < math.inf, "finite and > 0"),
+            (
+                "plate_friction",
+                self.plate_friction is None or self.plate_friction >= 0,
+                ">= 0 or null",
+            ),
             ("spread", math.isfinite(self.spread) and self.spread >= 0, "finite and >= 0"),
         )
         for key, ok, rule in checks:

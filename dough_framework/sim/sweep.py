@@ -331,7 +331,8 @@ def sweep(
     path: tuple[int, float, float, float],
     material: tuple[float, float, float, float, float, float, bool, float, float],
     arm: tuple[float, float],
-) -> tuple[float, float, float, float]:
+    slide_force: float,
+) -> tuple[float, float, float, float, float]:
     """Sweep the pin over ``win`` (modified in place; ``before`` is its copy at the start
     and ``touched`` collects the cells the pin touched).
 
@@ -345,9 +346,14 @@ def sweep(
     sub-steps, their length, commanded pin-bottom height at S and at E. ``material``:
     flow stress, rolling stress factor, sink slope, bow wave, tan(relax angle),
     cohesion, granular, backward flow and its reach (m). ``arm``: stiffness, force cap.
+    ``slide_force``: pushing along the axis, the force (N) that slides the body on the
+    plate: once plowing the column ahead of the end face needs more (the rolling stress
+    times the frontal area, i.e. the column's volume per unit of travel), the sweep
+    stops there and the caller slides the body the rest of the way (inf: never).
 
     Returns the press force and pin-bottom height at S, the largest force during the
-    sweep and the displaced volume (m^3).
+    sweep, the displaced volume (m^3) and the travel (m) at which the face stopped
+    plowing (the stroke's length when it never did).
     """
     radius, half_length, end_radius, cell, x0, y0, ux, uy, ur, ua, hx, hy = geometry
     n_sub, step, z_cmd0, z_cmd1 = path
@@ -369,6 +375,9 @@ def sweep(
     press_z = max(z_cmd0, 0.0)
     z_prev = 0.0
     lane_back = np.zeros(n_lanes)  # volume extruded backward under the pin, per lane
+    per_cell = max(int(np.ceil(cell / step - 1e-9)), 1) if step > 0.0 else 1
+    columns = np.zeros(per_cell)  # the end face's bulldozed columns of the last sub-steps
+    column_at = np.full(per_cell, -per_cell, dtype=np.intp)
     for k in range(n_sub + 1):
         t = step * k
         z_cmd = z_cmd0 + (z_cmd1 - z_cmd0) * k / n_sub
@@ -436,6 +445,21 @@ def sweep(
         hc, gc = hs[a0:a1, b0:b1], g[a0:a1, b0:b1]
         wi, wj = i0 + a0, j0 + b0  # the box's first cell in the window
         by, bx = hc.shape
+        if along_motion and k > 0 and step > 0.0 and not granular:
+            column = 0.0  # what the face would bulldoze in this sub-step
+            for i in range(by):
+                for j in range(bx):
+                    if cc[i, j] and face[a0 + i, b0 + j]:
+                        column += hc[i, j]
+            # per unit of travel over the last cell of it (a new row of cells enters
+            # the face every cell / step sub-steps)
+            columns[k % per_cell], column_at[k % per_cell] = column, k
+            recent = 0.0
+            for q in range(per_cell):
+                if column_at[q] > k - per_cell:
+                    recent += columns[q]
+            if stress * recent * cell_area / (per_cell * step) > slide_force:
+                return press_force, press_z, max_force, displaced, t - step
         e = np.zeros((by, bx))
         s_u = np.empty((by, bx))
         keep_out = np.zeros((by, bx), dtype=np.bool_)
@@ -482,4 +506,4 @@ def sweep(
                 touched[wi + i, wj + j] |= cc[i, j]
     if lane_back.any():
         _deposit_behind(win, touched, s_u0, lanes, lane_back, back_reach)
-    return press_force, press_z, max_force, displaced
+    return press_force, press_z, max_force, displaced, step * n_sub
