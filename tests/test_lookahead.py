@@ -200,16 +200,20 @@ def _disc(center: np.ndarray, radius: float, height: float) -> Observation:
     )
 
 
-@pytest.fixture(scope="module")
-def gated() -> Any:
+def _gated(material: dict[str, Any]) -> Any:
     pm = _pm()
     config = {
         "start_point": {"name": "highest_point"},
         "end_point": {"name": "target"},
-        "material": {"name": "play_doh"},
+        "material": material,
     }
     ctx = pm.context(config, 0, Path("."), devices=False)
     return ctx.create("shrink", {"name": "gated"})
+
+
+@pytest.fixture(scope="module")
+def gated() -> Any:
+    return _gated({"name": "play_doh"})
 
 
 def test_gated_never_shrinks_without_dough_outside(gated: Any) -> None:
@@ -228,6 +232,19 @@ def test_gated_pushes_a_spill_back_when_the_push_gains_more(gated: Any) -> None:
     spill = _disc(np.asarray(T40.center_m) + [0.008, 0.0], 0.049, 0.004)
     plan = gated(spill, target, PRESS.z_for)
     assert plan is not None and plan.stroke.kind == "shrink_side"
+
+
+def test_gated_without_a_roll_pushes_only_for_a_predicted_gain() -> None:
+    """A disc that covers T4.0 and reaches 5 mm past it all round: the policies plan no
+    roll, so the push must beat the IoU the dough has now. Held by the plate, the push
+    plows the spill back (a gain: the gate opens); on a slippery plate the model slides
+    the whole disc past the far side (a loss: no push, the run stops as without shrink)."""
+    target = _target()
+    covering = _disc(np.asarray(T40.center_m), 0.056, 0.006)
+    held = _gated({"name": "play_doh"})(covering, target, PRESS.z_for)
+    assert held is not None and held.stroke.kind == "shrink_side"
+    slippery = _gated({"name": "play_doh", "plate_friction": 0.5})
+    assert slippery(covering, target, PRESS.z_for) is None
 
 
 def _h_run(tmp: Path, policy: str, shrink: str, seed: int, iou: list[float]) -> Any:

@@ -33,7 +33,7 @@ back_flow: 0.0148674
 back_reach_m: 0.0665446
 moulded_height_m: 0.0183
 density_kg_m3: 1800.0
-plate_friction: null
+plate_friction: 0.5
 fit:
   fitted:
   - flow_stress_pa

@@ -34,7 +34,7 @@ back_flow: 0.0
 back_reach_m: 0.0747193
 moulded_height_m: 0.0177
 density_kg_m3: 1400.0
-plate_friction: null
+plate_friction: 0.5
 fit:
   fitted:
   - flow_stress_pa

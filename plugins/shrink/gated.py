@@ -8,7 +8,8 @@ the run's own ``start_point`` and ``end_point`` policies and pin-height law give
 (:class:`~dough_framework.planning.Planner` without a shrink). Both are rolled on a
 copy of the height field estimated from the observation with the look-ahead model
 (:mod:`dough_framework.lookahead`, the run's configured material); the push wins when
-its predicted IoU exceeds the roll's by more than ``margin``.
+its predicted IoU exceeds the roll's by more than ``margin``. When the policies plan no
+roll (the run would stop), the push must predict more than the IoU the field has now.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def make_gated(params: GatedShrinkParams, ctx: RunContext) -> ShrinkPolicy:
         estimate_field,
         outline_mask,
     )
-    from dough_framework.lookahead.model import model_for_run
+    from dough_framework.lookahead.model import grid_iou, model_for_run
 
     if params.push == "gated":
         raise ConfigError("shrink gated: push must name another shrink policy, e.g. side")
@@ -87,10 +88,12 @@ def make_gated(params: GatedShrinkParams, ctx: RunContext) -> ShrinkPolicy:
         centre = (float(target.center[0]), float(target.center[1]))
         field = estimate_field(obs, GridSpec(centre, params.grid_cell_m), estimate).field
         mask = outline_mask(target.outline, field)
-        gain_push = model.predict(field, pushed.stroke, mask).iou
-        if rolled is not None and gain_push <= model.predict(field, rolled.stroke, mask).iou + (
-            params.margin
-        ):
+        # the alternative to the push: the roll, or, when there is none, stopping here
+        if rolled is None:
+            instead = grid_iou(field, mask)
+        else:
+            instead = model.predict(field, rolled.stroke, mask).iou
+        if model.predict(field, pushed.stroke, mask).iou <= instead + params.margin:
             return None
         return pushed
 
