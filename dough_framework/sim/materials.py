@@ -129,7 +129,8 @@ class MaterialParams:
     #: pin's end face pushes it sideways (Side-Shrink).
     density_kg_m3: float = 1400.0
     #: Coulomb friction between the material and the plate, or None: the plate holds
-    #: the dough (the presets: the rig's friction was never measured). Pushed along
+    #: the dough (the doughs' presets set a prior of 0.5: the rig's friction was never
+    #: measured). Pushed along
     #: the pin's axis, a cohesive body slides as a whole once bulldozing the column
     #: ahead of the end face costs more than ``plate_friction * weight``
     #: (:mod:`dough_framework.sim.slide`; a granular material never slides).
