@@ -553,8 +553,11 @@ def test_kinetic_sand_breaks_into_pieces_under_repeated_rolls() -> None:
 def test_a_clean_pin_takes_no_sand_and_a_coated_one_drops_a_cone_near_e() -> None:
     """Kinetic sand clings to itself, not to clean steel: with sticking certain, the
     clean pin's (first) pass drops nothing (the same as a sand that never sticks); a
-    coated pin's pass drops a cone beyond E. All conserve the volume."""
-    sure = dataclasses.replace(load_material("kinetic_sand"), stick_probability=1.0)
+    coated pin's pass drops a cone beyond E (with no split: where the sand parts instead,
+    no cone drops, tested below). All conserve the volume."""
+    sure = dataclasses.replace(
+        load_material("kinetic_sand"), stick_probability=1.0, split_thickness_m=0.0
+    )
     never = dataclasses.replace(sure, stick_probability=0.0)
     end = (CENTRE[0] + 0.045, CENTRE[1])
     runs = {}
