@@ -1,11 +1,16 @@
-"""The calibration objective: mean and spread curves of runs, fit errors, break-up terms."""
+"""The calibration objective (mean and spread curves of runs, fit errors, break-up terms)
+and ``dough calibrate``'s variants of a preset (``--set``) and of the rig (``--override``)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 from reference_data import EXP01
 
+from dough_framework.cli import main
+from dough_framework.sim.materials import MATERIAL_DIR, load_material
 from dough_framework.workflows.calibration import (
     IOU_SCALE,
     LONG_RUNS_SCALE,
@@ -13,6 +18,7 @@ from dough_framework.workflows.calibration import (
     QUANTITIES,
     ROLLS_SCALE,
     Run,
+    Simulator,
     _mean_curves,
     break_up,
     fit_error,
@@ -103,3 +109,65 @@ def test_the_real_runs_spread_004_to_012_in_final_iou() -> None:
     assert min(stds) > 0.03 and max(stds) < 0.13
     for c in real_curves(LOGS, "play_doh").values():  # every quantity has a spread
         assert all(np.nanmax(c.sd[q]) > 0 for q in QUANTITIES)
+
+
+# ---------------------------------------------------------------- --set and --override
+#: Bad ``dough calibrate`` inputs and a part of the one-line error each one gets.
+BAD_CALIBRATE_INPUTS = {
+    ("--set", "bogus=1"): "--set bogus: no such material field",
+    ("--set", "bow_wave"): "expected FIELD=VALUE",
+    ("--set", "bow_wave=null"): "bow_wave = None is not a number",
+    ("--set", "bow_wave=1.5"): "bow_wave = 1.5 must be in [0, 1)",
+    ("--set", "granular=maybe"): "granular = 'maybe' is not true or false",
+    ("--set", "color_bgr=abc"): "color_bgr = 'abc' is not a list of 3 numbers",
+    ("--override", "sensor.dough.offset_sigma_m=0.004"): "add --dry-run",
+    ("--override", "start_point=centroid_2d", "--dry-run"): "start_point is set by the exp01",
+    ("--override", "material.bow_wave=0.2", "--dry-run"): "--set FIELD=VALUE",
+    ("--override", "sensor.dough.offset_sigma_m=abc", "--dry-run"): "converted to Float",
+    ("--override", "sensor.nozzle=1", "--dry-run"): "Could not override 'sensor.nozzle'",
+}
+
+
+def test_bad_set_and_override_values_are_refused_before_any_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Each is one line naming what is wrong (no run starts: the logs folder is empty),
+    and no preset is written."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    presets = {p: p.read_bytes() for p in MATERIAL_DIR.glob("*.yaml")}
+    for extra, message in BAD_CALIBRATE_INPUTS.items():
+        argv = ["calibrate", "--logs", str(logs), "--materials", "play_doh", "--evaluate"]
+        assert main([*argv, *extra]) == 2, extra
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, (extra, err)
+    assert {p: p.read_bytes() for p in MATERIAL_DIR.glob("*.yaml")} == presets
+
+
+def test_a_rig_override_changes_the_simulated_runs_and_the_same_one_repeats_them() -> None:
+    """The runs go through the kernel with the override: a dough placed 2 cm sigma off
+    the centre rolls differently from the preset's, the same override gives the same
+    curves again (one seed drives every draw)."""
+    material = load_material("play_doh")
+    plain = Simulator([0], 2).curves(material, ["centroid_2d"])["centroid_2d"]
+    moved = Simulator([0], 2, overrides=["sensor.dough.offset_sigma_m=0.02"])
+    once = moved.curves(material, ["centroid_2d"])["centroid_2d"]
+    again = moved.curves(material, ["centroid_2d"])["centroid_2d"]
+    assert len(once.iou) == len(plain.iou) == 3  # the start and 2 rolls
+    assert not np.allclose(once.iou, plain.iou)
+    for q in QUANTITIES:
+        np.testing.assert_array_equal(once.mean[q], again.mean[q])
+
+
+def test_set_scores_the_changed_preset_and_dry_run_writes_nothing(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    if not LOGS.is_dir():
+        pytest.skip("reference logs not available")
+    presets = {p: p.read_bytes() for p in MATERIAL_DIR.glob("*.yaml")}
+    argv = ["calibrate", "--materials", "play_doh", "--evaluate", "--dry-run"]
+    assert main([*argv, "--report-seeds", "0", "--set", "rolling_stress_factor=6"]) == 0
+    out = capsys.readouterr().out
+    assert "play_doh: the preset with rolling_stress_factor=6" in out
+    assert "rolling_stress_factor=6;" in out.splitlines()[-1]  # the scored values
+    assert {p: p.read_bytes() for p in MATERIAL_DIR.glob("*.yaml")} == presets

@@ -18,14 +18,24 @@ import time
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from dough_framework.errors import ConfigError
 from dough_framework.progress import Progress
-from dough_framework.sim.materials import MATERIAL_DIR, MaterialFit, load_material, material_yaml
+from dough_framework.sim.materials import (
+    MATERIAL_DIR,
+    MaterialFit,
+    MaterialParams,
+    load_material,
+    material_yaml,
+)
 from dough_framework.workflows.calibration import (
     BOUNDS,
+    EXP01,
     FIT_FIELDS,
     QUANTITIES,
     SPREAD_FIELDS,
+    START_METHODS,
     VALIDATION,
     Simulator,
     describe,
@@ -42,6 +52,12 @@ DEFAULT_LOGS = (
     / "robotic-dough-shaping"
     / "logs"
     / "exp01"
+)
+
+#: Run config keys that the exp01 conditions, the calibration's runs or the material
+#: being fitted set: ``--override`` may change the simulated rig, not these.
+FIXED_KEYS = frozenset(
+    {"start_point", "end_point", "shrink", "target", "sensor", "actuator", "seed", "max_rolls"}
 )
 
 
@@ -114,6 +130,23 @@ def add_parser(sub: Any) -> None:
         action="store_true",
         help="then run the paper's other Play-Doh conditions (experiments C, E) and compare",
     )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="start the search from (with --evaluate: score) each preset with this material "
+        "field changed; repeatable, e.g. --set rolling_stress_factor=6 --set flow_stress_pa=5e3",
+    )
+    parser.add_argument(
+        "--override",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a run config override for every simulated run, to fit or score on another rig "
+        "(with --dry-run: the preset would not record it); repeatable, e.g. --override "
+        "sensor.dough.offset_sigma_m=0.004",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print, do not write the presets")
     parser.set_defaults(func=run)
 
@@ -137,19 +170,93 @@ def run(args: argparse.Namespace) -> int:
     if args.max_evals < most + 1:
         raise ConfigError(f"--max-evals must allow at least one simplex ({most + 1} simulations)")
     args.fields = fields or None
+    args.changes = _material_changes(args.set)
+    presets = [_with_changes(load_material(name), args.changes) for name in names]
+    overrides = _rig_overrides(args.override, args.dry_run)
     fitting = Simulator(
-        _fitting_seeds(args.seeds, [] if args.evaluate else fields), args.max_rolls, args.jobs
+        _fitting_seeds(args.seeds, [] if args.evaluate else fields),
+        args.max_rolls,
+        args.jobs,
+        overrides,
     )
-    reporting = Simulator(args.report_seeds, None, args.jobs)
+    reporting = Simulator(args.report_seeds, None, args.jobs, overrides)
     try:
-        for name in names:
-            _calibrate(name, args, fitting, reporting)
+        for preset in presets:
+            _calibrate(preset, args, fitting, reporting)
         if args.validate:
-            _validate(reporting)
+            _validate(reporting, args.changes)
     finally:
         fitting.close()
         reporting.close()
     return 0
+
+
+def _material_changes(pairs: list[str]) -> dict[str, Any]:
+    """The ``--set FIELD=VALUE`` pairs as material fields and values (YAML scalars:
+    numbers, true / false, null, a list for ``color_bgr``)."""
+    names = sorted({f.name for f in dataclasses.fields(MaterialParams)} - {"name", "fit"})
+    changes: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = (part.strip() for part in pair.partition("="))
+        if not sep or not key:
+            raise ConfigError(f"--set {pair!r}: expected FIELD=VALUE, e.g. --set bow_wave=0.4")
+        if key not in names:
+            raise ConfigError(
+                f"--set {key}: no such material field; choose from {', '.join(names)}"
+            )
+        try:
+            changes[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ConfigError(
+                f"--set {pair!r}: {text!r} is not a value (a number, true, false or null)"
+            ) from None
+    return changes
+
+
+def _shown(values: dict[str, Any]) -> str:
+    """``field=value, ...``, numbers to 4 significant digits."""
+    return ", ".join(
+        f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in values.items()
+    )
+
+
+def _with_changes(material: MaterialParams, changes: dict[str, Any]) -> MaterialParams:
+    """``material`` with the ``--set`` fields, checked as a preset's are."""
+    if not changes:
+        return material
+    return MaterialParams.from_mapping({**dataclasses.asdict(material), **changes})
+
+
+def _rig_overrides(overrides: list[str], dry_run: bool) -> list[str]:
+    """The ``--override`` run overrides, refused when they would change what the fit is
+    about (the exp01 conditions, the material) or when a preset would be written, and
+    composed once here, so that a bad one fails now with its reason."""
+    if not overrides:
+        return []
+    for override in overrides:
+        key = override.lstrip("+~").partition("=")[0].strip()
+        if key in FIXED_KEYS or key.split(".")[0] in ("material", "observers"):
+            raise ConfigError(
+                f"--override {override}: {key} is set by the exp01 conditions or by the "
+                "material being fitted; change a material field with --set FIELD=VALUE and "
+                "the rig with --override, e.g. sensor.dough.offset_sigma_m=0.004"
+            )
+    if not dry_run:
+        raise ConfigError(
+            "--override changes the simulated rig, which a preset does not record (its fit "
+            "errors would not come back in a plain run); add --dry-run"
+        )
+    from hydra.errors import HydraException
+
+    from dough_framework.app import compose_config
+
+    condition = [f"start_point={START_METHODS[0]}", *EXP01, "sensor=sim", "actuator=sim"]
+    try:
+        compose_config([*condition, "observers=[]", *overrides])
+    except HydraException as exc:
+        cause = f" ({exc.__cause__})".replace("\n", " ") if exc.__cause__ else ""
+        raise ConfigError(f"--override: {str(exc).splitlines()[0]}{cause}") from None
+    return list(overrides)
 
 
 def _fitting_seeds(seeds: list[int] | None, fields: list[str]) -> list[int]:
@@ -168,13 +275,16 @@ def _fitting_seeds(seeds: list[int] | None, fields: list[str]) -> list[int]:
 
 
 def _calibrate(
-    name: str, args: argparse.Namespace, fitting: Simulator, reporting: Simulator
+    preset: MaterialParams, args: argparse.Namespace, fitting: Simulator, reporting: Simulator
 ) -> None:
+    """Fit (or with ``--evaluate`` score) ``preset``, print its errors, write it."""
     began = time.perf_counter()
+    name = preset.name
     real = real_curves(args.logs, name)
     use_rolls = any(c.rolls < 40 for c in real.values())
     fields = args.fields or FIT_FIELDS[name]
-    preset = load_material(name)
+    if args.changes:
+        print(f"{name}: the preset with {_shown(args.changes)}")
     if args.evaluate:
         material, evaluations = preset, preset.fit.evaluations
     else:
@@ -221,7 +331,7 @@ def _calibrate(
             )
         )
     fitted = dataclasses.replace(material, fit=fit)
-    values = ", ".join(f"{f}={getattr(fitted, f):.4g}" for f in fields)
+    values = _shown({f: getattr(fitted, f) for f in dict.fromkeys([*fields, *args.changes])})
     print(
         f"{name}: {values}; {describe(error)} (seeds {args.report_seeds}), "
         f"{evaluations} evaluations, {time.perf_counter() - began:.0f} s"
@@ -232,7 +342,8 @@ def _calibrate(
         f"{name}: calibrated by `dough calibrate` against the real exp01 logs.\n"
         f"Fitted: {', '.join(fitted_fields)}.\n"
         "The other fields are priors (docs/SIMULATOR.md).\n"
-        f"Fit error (mean and spread curves of all start methods, seeds {args.report_seeds}):\n"
+        + (f"Set by `dough calibrate --set`: {_shown(args.changes)}.\n" if args.changes else "")
+        + f"Fit error (mean and spread curves of all start methods, seeds {args.report_seeds}):\n"
         f"IoU RMSE {error.iou_rmse:.3f}, max height RMSE {error.max_height_rmse_mm:.2f} mm, "
         f"height at S RMSE {error.rmse['height_at_s_mm']:.2f} mm;\nspread RMSE: "
         + ", ".join(f"{q} {error.sd_rmse[q]:.3g}" for q in QUANTITIES)
@@ -249,9 +360,10 @@ def _calibrate(
     print(f"{name}: wrote {path}")
 
 
-def _validate(simulator: Simulator) -> None:
-    """Experiments E and C of the paper with the Play-Doh preset (not used for fitting)."""
-    curves = simulator.conditions(load_material("play_doh"), VALIDATION)
+def _validate(simulator: Simulator, changes: dict[str, Any]) -> None:
+    """Experiments E and C of the paper with the Play-Doh preset (not used for fitting)
+    and the ``--set`` changes."""
+    curves = simulator.conditions(_with_changes(load_material("play_doh"), changes), VALIDATION)
     print("validation (Play-Doh, Highest-Point; paper: smaller targets gain IoU faster,")
     print("best run above 0.90 at T3.5; Current beats Target at T4.5, especially late):")
     for label, c in curves.items():

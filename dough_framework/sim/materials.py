@@ -210,13 +210,27 @@ class MaterialParams:
                 f"material fit has no field {', '.join(sorted(set(fit) - fit_known))}; "
                 f"known: {', '.join(sorted(fit_known))}"
             )
-        data["color_bgr"] = [float(c) for c in data.get("color_bgr", [51.0, 79.0, 16.0])]
+        color = data.get("color_bgr", [51.0, 79.0, 16.0])
+        try:
+            if isinstance(color, (str, bool)):
+                raise TypeError
+            data["color_bgr"] = [float(c) for c in color]
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"material color_bgr = {color!r} is not a list of 3 numbers (B, G, R)"
+            ) from None
         hints = typing.get_type_hints(cls)
-        for key in [k for k in data if hints.get(k) is float and data[k] is not None]:
-            try:
-                data[key] = float(data[key])
-            except (TypeError, ValueError):
-                raise ConfigError(f"material {key} = {data[key]!r} is not a number") from None
+        for key, value in data.items():
+            hint = hints.get(key)
+            if hint is bool and not isinstance(value, bool):
+                raise ConfigError(f"material {key} = {value!r} is not true or false")
+            if hint is float or (hint == float | None and value is not None):
+                try:
+                    if isinstance(value, bool):  # float(True) would be 1.0
+                        raise TypeError
+                    data[key] = float(value)
+                except (TypeError, ValueError):
+                    raise ConfigError(f"material {key} = {value!r} is not a number") from None
         return cls(**data, fit=MaterialFit(**dict(fit)))
 
 

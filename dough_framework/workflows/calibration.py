@@ -321,12 +321,21 @@ def _plugin_manager(build: Callable[[], Any]) -> Any:
 
 
 class Simulator:
-    """Runs the exp01 conditions of one material in the simulator."""
+    """Runs the exp01 conditions of one material in the simulator; ``overrides`` (run
+    config overrides, e.g. ``sensor.dough.offset_sigma_m=0.004``) change the simulated
+    rig of every run."""
 
-    def __init__(self, seeds: Sequence[int], max_rolls: int | None, jobs: int = 1) -> None:
+    def __init__(
+        self,
+        seeds: Sequence[int],
+        max_rolls: int | None,
+        jobs: int = 1,
+        overrides: Sequence[str] = (),
+    ) -> None:
         self.seeds = list(seeds)
         self.max_rolls = max_rolls
         self.jobs = jobs
+        self.overrides = tuple(overrides)
         self._pool = ProcessPoolExecutor(jobs) if jobs > 1 else None
 
     def curves(self, material: MaterialParams, starts: Sequence[str]) -> dict[str, Curves]:
@@ -339,7 +348,7 @@ class Simulator:
         """Mean curves over the seeds of each condition (label -> config overrides)."""
         data = dataclasses.asdict(material)
         jobs = [
-            (data, overrides, seed, self.max_rolls)
+            (data, (*overrides, *self.overrides), seed, self.max_rolls)
             for overrides in conditions.values()
             for seed in self.seeds
         ]
