@@ -115,7 +115,7 @@ def test_the_real_runs_spread_004_to_012_in_final_iou() -> None:
 #: Bad ``dough calibrate`` inputs and a part of the one-line error each one gets.
 BAD_CALIBRATE_INPUTS = {
     ("--set", "bogus=1"): "--set bogus: no such material field",
-    ("--set", "bow_wave"): "expected FIELD=VALUE",
+    ("--set", "bow_wave"): "must be KEY=VALUE",
     ("--set", "bow_wave=null"): "bow_wave = None is not a number",
     ("--set", "bow_wave=1.5"): "bow_wave = 1.5 must be in [0, 1)",
     ("--set", "granular=maybe"): "granular = 'maybe' is not true or false",

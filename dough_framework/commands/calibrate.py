@@ -18,8 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from dough_framework.commands.key_values import key_values
 from dough_framework.errors import ConfigError
 from dough_framework.progress import Progress
 from dough_framework.sim.materials import (
@@ -192,24 +191,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _material_changes(pairs: list[str]) -> dict[str, Any]:
-    """The ``--set FIELD=VALUE`` pairs as material fields and values (YAML scalars:
-    numbers, true / false, null, a list for ``color_bgr``)."""
+    """The ``--set FIELD=VALUE`` pairs as material fields and values."""
     names = sorted({f.name for f in dataclasses.fields(MaterialParams)} - {"name", "fit"})
-    changes: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, text = (part.strip() for part in pair.partition("="))
-        if not sep or not key:
-            raise ConfigError(f"--set {pair!r}: expected FIELD=VALUE, e.g. --set bow_wave=0.4")
+    changes = key_values(pairs, "--set")
+    for key in changes:
         if key not in names:
             raise ConfigError(
                 f"--set {key}: no such material field; choose from {', '.join(names)}"
             )
-        try:
-            changes[key] = yaml.safe_load(text)
-        except yaml.YAMLError:
-            raise ConfigError(
-                f"--set {pair!r}: {text!r} is not a value (a number, true, false or null)"
-            ) from None
     return changes
 
 

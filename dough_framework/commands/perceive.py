@@ -19,9 +19,9 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
 
-from dough_framework.errors import ConfigError, DoughError, PerceptionError
+from dough_framework.commands.key_values import key_values
+from dough_framework.errors import DoughError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.metrics import height_at
 from dough_framework.perception.params import PerceptionParams
@@ -85,7 +85,8 @@ def perceive(args: argparse.Namespace) -> dict[str, Any]:
     rig_name = args.rig or ("original" if args.points else "pinhole")
     rig = pm.registry("rigs").create(rig_name, ctx, {})
     targets = pm.registry("targets")
-    params = typed_params(targets.get(args.target).config, _params(args.target_param), "-p ")
+    given = key_values(args.target_param, "-p")
+    params = typed_params(targets.get(args.target).config, given, "-p ")
     values = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
     find_target = targets.create(args.target, ctx, {**values, "name": args.target})
     try:
@@ -144,21 +145,6 @@ def _read_image(name: str, flags: int, what: str) -> np.ndarray:
     if image is None:
         raise PerceptionError(f"{what} {path} is not an image OpenCV can read")
     return image
-
-
-def _params(items: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"target parameter {item!r} must be KEY=VALUE")
-        try:
-            out[key] = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise ConfigError(
-                f"-p {key}: {value!r} is not a value (a number, true/false, [a, b])"
-            ) from None
-    return out
 
 
 def _finite(x: float) -> float | None:
