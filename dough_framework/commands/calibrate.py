@@ -41,6 +41,7 @@ from dough_framework.workflows.calibration import (
     fit_error,
     fit_material,
     real_curves,
+    run_overrides,
 )
 
 #: The real logs next to the repository (the reference data of the project).
@@ -239,9 +240,9 @@ def _rig_overrides(overrides: list[str], dry_run: bool) -> list[str]:
 
     from dough_framework.app import compose_config
 
-    condition = [f"start_point={START_METHODS[0]}", *EXP01, "sensor=sim", "actuator=sim"]
-    try:
-        compose_config([*condition, "observers=[]", *overrides])
+    condition = [f"start_point={START_METHODS[0]}", *EXP01, *overrides]
+    try:  # the first run's composition, as a worker does it
+        compose_config(run_overrides("play_doh", condition, seed=0))
     except HydraException as exc:
         cause = f" ({exc.__cause__})".replace("\n", " ") if exc.__cause__ else ""
         raise ConfigError(f"--override: {str(exc).splitlines()[0]}{cause}") from None

@@ -278,6 +278,22 @@ VALIDATION: dict[str, tuple[str, ...]] = {
 }
 
 
+def run_overrides(
+    material: str, condition: Sequence[str], seed: int, max_rolls: int | None = None
+) -> list[str]:
+    """The config overrides of one calibration run: ``condition`` on the simulated rig,
+    without observers."""
+    overrides = [
+        f"material={material}",
+        *condition,
+        "sensor=sim",
+        "actuator=sim",
+        "observers=[]",
+        f"seed={seed}",
+    ]
+    return overrides if max_rolls is None else [*overrides, f"max_rolls={max_rolls}"]
+
+
 def _episode(job: tuple[dict[str, Any], tuple[str, ...], int, int | None]) -> Run:
     """One closed-loop run through the kernel: its trajectories as the CSV log has
     them (the paper's pixel IoU, like the real logs)."""
@@ -287,17 +303,7 @@ def _episode(job: tuple[dict[str, Any], tuple[str, ...], int, int | None]) -> Ru
 
     material, condition, seed, max_rolls = job
     pm = _plugin_manager(build_plugin_manager)
-    overrides = [
-        f"material={material['name']}",
-        *condition,
-        "sensor=sim",
-        "actuator=sim",
-        "observers=[]",
-        f"seed={seed}",
-    ]
-    if max_rolls is not None:
-        overrides.append(f"max_rolls={max_rolls}")
-    config = compose_config(overrides, pm)
+    config = compose_config(run_overrides(material["name"], condition, seed, max_rolls), pm)
     config["material"] = material
     with tempfile.TemporaryDirectory(prefix="dough-calibrate-") as out:
         result = run_episode(config, Path(out), pm)
