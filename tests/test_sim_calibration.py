@@ -46,6 +46,28 @@ def test_mean_curves_count_the_runs_that_reached_each_iteration() -> None:
     assert c.mean["height_at_s_mm"][1] == pytest.approx(17.0)  # the NaN of run 1 skipped
 
 
+def test_the_final_max_height_is_each_runs_last_row_not_the_longest_runs() -> None:
+    short, long = run([0.3, 0.5], 12.0), run([0.3, 0.5, 0.6, 0.7], 18.0)
+    long.max_height_mm[-1] = np.nan  # a last row without a height: its last one counts
+    c = _mean_curves([short, long])
+    assert c.final_max_height_mm == pytest.approx(15.0)
+    assert c.max_height_mm[2] == pytest.approx(18.0)  # the mean curve: the long run alone
+
+
+def test_real_play_doh_final_heights_are_the_runs_own_last_rows() -> None:
+    if not LOGS.is_dir():
+        pytest.skip("reference logs not available")
+    real = real_curves(LOGS, "play_doh")
+    for start, curves in real.items():
+        name = start.replace("_", "-")
+        lasts = [  # the CSVs read apart: each run's last row, column 4 (metres)
+            float(path.read_text().strip().splitlines()[-1].split(",")[3]) * 1e3
+            for path in LOGS.glob(f"log_play-doh_*_{name}_target_shrink-disabled_*.csv")
+        ]
+        assert len(lasts) == 3
+        assert curves.final_max_height_mm == pytest.approx(np.mean(lasts))
+
+
 def test_the_spread_is_the_sample_standard_deviation_over_runs() -> None:
     c = _mean_curves([run([0.3, 0.4], 17.0), run([0.3, 0.5], 18.0), run([0.3, 0.9], 22.0)])
     assert c.sd["iou"][1] == pytest.approx(np.std([0.4, 0.5, 0.9], ddof=1))

@@ -313,7 +313,8 @@ def _calibrate(
         print(
             f"  {start:14s} final IoU sim {s.final_iou:.3f} +- {s.final_iou_std:.3f}, real "
             f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std); "
-            f"final max height sim {s.max_height_mm[-1]:.1f} mm, real {r.max_height_mm[-1]:.1f}"
+            f"final max height sim {s.final_max_height_mm:.1f} mm, "
+            f"real {r.final_max_height_mm:.1f}"
             + (
                 f"; rolls before the stop: sim {s.rolls:.1f}, real {r.rolls:.1f}"
                 if use_rolls
@@ -358,7 +359,8 @@ def _validate(simulator: Simulator, changes: dict[str, Any]) -> None:
     print("best run above 0.90 at T3.5; Current beats Target at T4.5, especially late):")
     for label, c in curves.items():
         print(
-            f"  {label:15s} IoU {c.iou[0]:.3f} -> {c.iou[-1]:.3f} (gain {c.iou[-1] - c.iou[0]:+.3f}"
-            f", after 10 rolls {c.iou[min(10, len(c.iou) - 1)] - c.iou[0]:+.3f}), "
-            f"max height {c.max_height_mm[0]:.1f} -> {c.max_height_mm[-1]:.1f} mm"
+            f"  {label:15s} IoU {c.iou[0]:.3f} -> {c.final_iou:.3f} "
+            f"(gain {c.final_iou - c.iou[0]:+.3f}, "
+            f"after 10 rolls {c.iou[min(10, len(c.iou) - 1)] - c.iou[0]:+.3f}), "
+            f"max height {c.max_height_mm[0]:.1f} -> {c.final_max_height_mm:.1f} mm"
         )

@@ -115,7 +115,8 @@ class Curves:
     sample standard deviation (``sd[q]``, NaN below 2 runs) of every quantity of
     :data:`QUANTITIES`; the number of runs that reached each iteration; each run's
     number of rolls (``rolls_each``; their mean: ``rolls``); the mean and the
-    population std of the final IoU."""
+    population std of the final IoU, and the mean final max height, each over every
+    run's own last row (the mean curve's last point holds only the longest runs)."""
 
     mean: dict[str, FloatArray]
     sd: dict[str, FloatArray]
@@ -123,6 +124,7 @@ class Curves:
     rolls_each: tuple[int, ...]
     final_iou: float
     final_iou_std: float
+    final_max_height_mm: float
 
     @property
     def rolls(self) -> float:
@@ -184,9 +186,15 @@ def _mean_curves(series: Sequence[Run]) -> Curves:
             centred = np.where(np.isfinite(table), table - mean[q], 0.0)
             sd[q] = np.sqrt(np.sum(centred**2, axis=0) / np.where(count > 1, count - 1, np.nan))
     finals = np.array([run.iou[-1] for run in series])
+    heights = [run.max_height_mm[np.isfinite(run.max_height_mm)] for run in series]
+    final_height = (
+        float(np.mean([h[-1] for h in heights if h.size]))
+        if any(h.size for h in heights)
+        else math.nan
+    )
     runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
     each = tuple(len(run.iou) - 1 for run in series)
-    return Curves(mean, sd, runs, each, float(finals.mean()), float(finals.std()))
+    return Curves(mean, sd, runs, each, float(finals.mean()), float(finals.std()), final_height)
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
