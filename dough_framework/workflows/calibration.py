@@ -187,11 +187,8 @@ def _mean_curves(series: Sequence[Run]) -> Curves:
             sd[q] = np.sqrt(np.sum(centred**2, axis=0) / np.where(count > 1, count - 1, np.nan))
     finals = np.array([run.iou[-1] for run in series])
     heights = [run.max_height_mm[np.isfinite(run.max_height_mm)] for run in series]
-    final_height = (
-        float(np.mean([h[-1] for h in heights if h.size]))
-        if any(h.size for h in heights)
-        else math.nan
-    )
+    lasts = [h[-1] for h in heights if h.size]
+    final_height = float(np.mean(lasts)) if lasts else math.nan
     runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
     each = tuple(len(run.iou) - 1 for run in series)
     return Curves(mean, sd, runs, each, float(finals.mean()), float(finals.std()), final_height)
