@@ -144,10 +144,29 @@ BAD_CALIBRATE_INPUTS = {
     ("--set", "color_bgr=abc"): "color_bgr = 'abc' is not a list of 3 numbers",
     ("--override", "sensor.dough.offset_sigma_m=0.004"): "add --dry-run",
     ("--override", "start_point=centroid_2d", "--dry-run"): "start_point is set by the exp01",
+    ("--override", "=3", "--dry-run"): "--override '=3' must be KEY=VALUE",
     ("--override", "material.bow_wave=0.2", "--dry-run"): "--set FIELD=VALUE",
     ("--override", "sensor.dough.offset_sigma_m=abc", "--dry-run"): "converted to Float",
     ("--override", "sensor.nozzle=1", "--dry-run"): "Could not override 'sensor.nozzle'",
 }
+
+
+#: Bad numbers that the argument parser refuses (its usage, then one error line).
+BAD_CALIBRATE_NUMBERS = {
+    ("--report-seeds", ""): "--report-seeds: expected comma-separated integers >= 0, got ''",
+    ("--seeds", "0,-1"): "--seeds: expected comma-separated integers >= 0, got '0,-1'",
+    ("--jobs", "0"): "--jobs: expected an integer >= 1, got '0'",
+    ("--max-rolls", "-2"): "--max-rolls: expected an integer >= 1, got '-2'",
+    ("--max-evals", "many"): "--max-evals: expected an integer >= 1, got 'many'",
+}
+
+
+def test_bad_numbers_are_refused_by_the_parser(capsys: pytest.CaptureFixture[str]) -> None:
+    for extra, message in BAD_CALIBRATE_NUMBERS.items():
+        with pytest.raises(SystemExit) as stop:
+            main(["calibrate", "--evaluate", "--dry-run", *extra])
+        assert stop.value.code == 2, extra
+        assert message in capsys.readouterr().err.splitlines()[-1], extra
 
 
 def test_bad_set_and_override_values_are_refused_before_any_run(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -79,6 +80,30 @@ def test_press_geometry_and_hold_window() -> None:
     assert hold_window([0.5, 2.0, 1.5, 0.5, 1.0, 1.0], labels) == (2.5, 4.5)
     with pytest.raises(ConfigError, match="less than the dough"):
         PressTestParams(depth_m=0.02).check()
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"presses": 0}, "tactile.presses = 0 is not allowed: it must be an integer >= 1"),
+        ({"depth_m": math.nan}, "tactile.depth_m = nan is not allowed"),
+        ({"dough_height_m": math.inf}, "tactile.dough_height_m = inf is not allowed"),
+        ({"xy": [math.nan, 0.0]}, "tactile.xy[0] = nan is not allowed"),
+        ({"xy": [0.2]}, "tactile.xy has 1 values; it needs 2 numbers"),
+    ],
+)
+def test_bad_press_settings_are_one_line_naming_the_value(
+    params: dict[str, Any], message: str
+) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        PressTestParams(**params).check()
+
+
+def test_a_gain_range_upside_down_is_refused() -> None:
+    with pytest.raises(ConfigError, match="gain_min 0.9 is above gain_max 0.8"):
+        StiffnessToPress(gain_min=0.9)
+    with pytest.raises(ConfigError, match="tactile.gain_ref = 0.0 is not allowed"):
+        StiffnessToPress(gain_ref=0.0)
 
 
 @pytest.mark.slow

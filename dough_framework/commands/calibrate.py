@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -61,13 +62,30 @@ FIXED_KEYS = frozenset(
 )
 
 
-def _ints(text: str) -> list[int]:
+def _seeds(text: str) -> list[int]:
+    """``0,1,2`` as seeds: one or more integers >= 0, as a run's ``seed`` takes."""
     try:
-        return [int(v) for v in text.split(",") if v.strip()]
+        seeds = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated integers, got {text!r}"
-        ) from None
+        seeds = []
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers >= 0, got {text!r}")
+    return seeds
+
+
+def _at_least(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if value < low:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
+        return value
+
+    return parse
 
 
 class _DefaultsShown(argparse.ArgumentDefaultsHelpFormatter):
@@ -105,21 +123,28 @@ def add_parser(sub: Any) -> None:
         help="comma-separated fields to fit (default: the material's own, e.g. "
         f"{','.join(FIT_FIELDS['play_doh'])}; 'spread' for the run-to-run variation)",
     )
-    parser.add_argument("--max-evals", type=int, default=30, help="simulations per material")
+    parser.add_argument(
+        "--max-evals", type=_at_least(1), default=30, help="simulations per material"
+    )
     parser.add_argument(
         "--seeds",
-        type=_ints,
+        type=_seeds,
         default=None,
         help="seeds per condition while fitting (default: 0; 0-5 when fitting 'spread', "
         "which is matched to standard deviations over runs)",
     )
     parser.add_argument(
-        "--report-seeds", type=_ints, default=[0, 1, 2], help="seeds for the reported fit error"
+        "--report-seeds", type=_seeds, default=[0, 1, 2], help="seeds for the reported fit error"
     )
     parser.add_argument(
-        "--max-rolls", type=int, default=None, help="stop runs after this many rolls while fitting"
+        "--max-rolls",
+        type=_at_least(1),
+        default=None,
+        help="stop runs after this many rolls while fitting",
     )
-    parser.add_argument("--jobs", type=int, default=1, help="parallel simulations (processes)")
+    parser.add_argument(
+        "--jobs", type=_at_least(1), default=1, help="parallel simulations (processes)"
+    )
     parser.add_argument(
         "--evaluate",
         action="store_true",
@@ -224,7 +249,12 @@ def _rig_overrides(overrides: list[str], dry_run: bool) -> list[str]:
     if not overrides:
         return []
     for override in overrides:
-        key = override.lstrip("+~").partition("=")[0].strip()
+        key, equals, _ = override.lstrip("+~").partition("=")
+        key = key.strip()
+        if not key or not (equals or override.startswith("~")):  # ~KEY deletes
+            raise ConfigError(
+                f"--override {override!r} must be KEY=VALUE, e.g. sensor.dough.offset_sigma_m=0.004"
+            )
         if key in FIXED_KEYS or key.split(".")[0] in ("material", "observers"):
             raise ConfigError(
                 f"--override {override}: {key} is set by the exp01 conditions or by the "

@@ -30,6 +30,7 @@ from dough_framework.errors import ConfigError, HardwareError
 from dough_framework.perception.rig import target_center
 from dough_framework.robot.arm import MotionTiming
 from dough_framework.types import Stroke
+from dough_framework.validation import bounded, check_params
 
 
 def _press_timing() -> MotionTiming:
@@ -46,20 +47,18 @@ class PressTestParams:
     averaging; ``tare_s`` of FSR readings in the air before
     each press give its zero."""
 
-    presses: int = 5
-    depth_m: float = 0.005
-    dough_height_m: float = 0.0175
-    xy: list[float] = field(default_factory=target_center)
+    presses: int = bounded(5, ge=1)
+    depth_m: float = bounded(0.005, gt=0.0)
+    dough_height_m: float = bounded(0.0175, gt=0.0)
+    xy: list[float] = bounded(factory=target_center, length=2)
     z_contact: float = 0.06
-    settle_s: float = 0.4
-    tare_s: float = 0.3
+    settle_s: float = bounded(0.4, ge=0.0)
+    tare_s: float = bounded(0.3, gt=0.0)
     timing: MotionTiming = field(default_factory=_press_timing)
 
     def check(self) -> None:
-        if self.presses < 1 or self.depth_m <= 0 or self.dough_height_m <= 0:
-            raise ConfigError("tactile: presses, depth_m and dough_height_m must be positive")
-        if len(self.xy) != 2:
-            raise ConfigError(f"tactile: xy must be [x, y], got {self.xy}")
+        """Raise :class:`ConfigError` for a value out of its range (one line)."""
+        check_params(self, "tactile.")
         if self.depth_m >= self.dough_height_m:
             raise ConfigError("tactile: depth_m must be less than the dough's height")
 
@@ -69,10 +68,17 @@ class StiffnessToPress:
     """Maps a measured stiffness onto the press gain of the rolls (see module doc)."""
 
     reference: str = "play_doh"
-    gain_ref: float = 0.4
+    gain_ref: float = bounded(0.4, gt=0.0)
     exponent: float = 0.5
-    gain_min: float = 0.2
-    gain_max: float = 0.8
+    gain_min: float = bounded(0.2, ge=0.0)
+    gain_max: float = bounded(0.8, ge=0.0)
+
+    def __post_init__(self) -> None:
+        check_params(self, "tactile.")
+        if self.gain_min > self.gain_max:
+            raise ConfigError(
+                f"tactile: gain_min {self.gain_min:g} is above gain_max {self.gain_max:g}"
+            )
 
     def gain(self, stiffness: float, reference_stiffness: float) -> float:
         """The press gain for a material of ``stiffness`` (N/m)."""
