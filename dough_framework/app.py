@@ -185,6 +185,7 @@ def main(overrides: list[str]) -> int:
     else:
         internal += [
             f"+hydra.callbacks.exit_status._target_={__name__}.SweepExitStatus",
+            f"+hydra.callbacks.output_folder._target_={__name__}.OutputFolderCheck",
             "hydra/help=dough",
             "hydra.job.name=dough",
         ]
@@ -221,6 +222,29 @@ def shell_completion(args: list[str], commands: list[str]) -> int:
         print(("\n" if query == "fish" else " ").join(offered))
         return 0
     return main(args)
+
+
+class OutputFolderCheck(Callback):
+    """Hydra callback (:func:`main` adds it): the run's or the sweep's folder is made
+    before anything runs, and one that cannot be is one line, not Hydra's traceback
+    (the folder resolves as Hydra's own will: ``${now:...}`` is cached on the config)."""
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _make_folder(str(config.hydra.run.dir), "hydra.run.dir")
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        _make_folder(str(config.hydra.sweep.dir), "hydra.sweep.dir")
+
+
+def _make_folder(folder: str, key: str) -> None:
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(
+            f"dough run: error: {key}={folder}: {exc.strerror}; give a folder that can be made",
+            file=sys.stderr,
+        )
+        sys.exit(2)
 
 
 class SweepExitStatus(Callback):

@@ -93,6 +93,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DoughError as exc:
         print(f"dough: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a path the command cannot read or write, a refused connection
+        if exc.filename:
+            message = f"{exc.filename}: {exc.strerror}; check the path and its permissions"
+        else:
+            message = str(exc.strerror or exc)
+        print(f"dough: error: {message}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("dough: interrupted; everything recorded so far is kept", file=sys.stderr)
         return 130

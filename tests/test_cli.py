@@ -106,3 +106,35 @@ def test_help_lists_subcommands(tmp_path: Path) -> None:
     assert proc.returncode == 0
     for sub in ("run", "plugins", "perceive", "replay", "report", "calibrate", "tactile"):
         assert sub in proc.stdout
+
+
+def test_an_output_path_that_cannot_be_made_is_one_line(tmp_path: Path) -> None:
+    """A file where an output folder's parent should be: the path and the reason, no
+    traceback (any command: the CLI answers every OSError so)."""
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file, not a folder")
+    recording = Path(__file__).resolve().parents[1] / "recordings"
+    fixture = sorted(recording.glob("*.mcap"))[0]
+    proc = _dough("replay", str(fixture), "--output", str(blocker / "replay"), cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert f"{blocker / 'replay'}: Not a directory; check the path" in proc.stderr
+
+
+def test_a_run_folder_that_cannot_be_made_is_one_line(tmp_path: Path) -> None:
+    """Hydra would make it inside the run and print its traceback: the folder is made
+    before anything runs, and a run or a sweep under a file stops with one line."""
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file, not a folder")
+    run, sweep = blocker / "run", blocker / "sweep"
+    for args, key, folder in (
+        (["max_rolls=0", f"hydra.run.dir={run}"], "hydra.run.dir", run),
+        (["-m", "max_rolls=0", "seed=0,1", f"hydra.sweep.dir={sweep}"], "hydra.sweep.dir", sweep),
+    ):
+        proc = _dough("run", *args, cwd=tmp_path)
+        assert proc.returncode == 2, proc.stderr
+        errors = [line for line in proc.stderr.splitlines() if "error" in line]
+        reason = "Not a directory; give a folder that can be made"
+        assert errors == [f"dough run: error: {key}={folder}: {reason}"]
+        assert "Traceback" not in proc.stderr
+    assert blocker.read_text() == "a file, not a folder"
