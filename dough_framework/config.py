@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from dough_framework.errors import ConfigError
 from dough_framework.perception.params import PerceptionParams
 from dough_framework.planning import PressParams
 from dough_framework.validation import bounded, check_params, typed_params
@@ -85,6 +87,18 @@ class RunParams:
         """The typed run params of a resolved config (plain data), hydrated once: the
         run's own sections typed and checked; the plugin sections stay as they are
         (each plugin's registry hydrates its own params when it is built)."""
+        unknown = sorted(set(config) - _OWN_FIELDS - _PLUGIN_FIELDS)
+        if unknown:  # `+max_roll=3` adds a key that nothing reads
+            known = sorted(_OWN_FIELDS | _PLUGIN_FIELDS)
+            hints = [
+                f"{key} (did you mean {close[0]}?)" if close else key
+                for key in unknown
+                for close in [difflib.get_close_matches(key, known, n=1)]
+            ]
+            raise ConfigError(
+                f"unknown top-level config key {', '.join(hints)}: nothing reads it; the "
+                f"keys are {', '.join(known)}"
+            )
         own = {k: v for k, v in config.items() if k in _OWN_FIELDS}
         run: RunParams = typed_params(cls, own)
         return dataclasses.replace(run, **{k: v for k, v in config.items() if k in _PLUGIN_FIELDS})

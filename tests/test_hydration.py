@@ -56,3 +56,12 @@ def test_errors_name_the_full_key_on_either_path() -> None:
         PM.registry("sensors").params("sim", {"camera": {"width": 100000}})
     with pytest.raises(ConfigError, match=r"sensor\.camera\.width"):
         PM.registry("sensors").params("sim", {"camera": {"width": "wide"}})
+
+
+def test_a_top_level_key_nothing_reads_is_refused_with_the_closest_one() -> None:
+    """`dough run +max_roll=3` composes (a `+` may add any key) and would run 44 rolls."""
+    RunParams.from_config(CONFIG)  # every key of the default run is read
+    with pytest.raises(ConfigError, match=r"max_roll \(did you mean max_rolls\?\)"):
+        RunParams.from_config({**CONFIG, "max_roll": 3})
+    with pytest.raises(ConfigError, match=r"unknown top-level config key zzz: nothing"):
+        RunParams.from_config({**CONFIG, "zzz": 1})
