@@ -72,6 +72,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     ):
         paths[name] = str(d / f"{name}.npy")
         np.save(paths[name], array)
+    paths["text_points"] = str(d / "notes.npy")  # not .npy: numpy takes it for a pickle
+    Path(paths["text_points"]).write_text("x y z")
     return paths
 
 
@@ -132,6 +134,7 @@ def test_target_parameters_from_the_command_line(
         (["color", "--points", "string_points"], "it must be an N x 3 array of numbers"),
         (["color", "--points", "record_points"], "it must be an N x 3 array of numbers"),
         (["color", "--points", "flat_points"], "has shape (12,); it must be N x 3"),
+        (["color", "--points", "text_points"], "it holds pickled objects, which are never loaded"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(

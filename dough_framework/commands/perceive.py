@@ -25,6 +25,7 @@ from dough_framework.errors import DoughError, PerceptionError
 from dough_framework.geometry import polygon_centroid, polygon_signed_area
 from dough_framework.perception.metrics import height_at
 from dough_framework.perception.params import PerceptionParams
+from dough_framework.perception.points_file import read_points
 from dough_framework.types import Frame, Metrics, Observation, Target
 from dough_framework.validation import typed_params
 
@@ -118,22 +119,9 @@ def _frame(args: argparse.Namespace) -> Frame:
         if not path.is_file():
             raise PerceptionError(f"--points {path}: no such file")
         try:
-            points = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise PerceptionError(f"--points {path} is not a numpy .npy array: {exc}") from None
-        if (
-            not isinstance(points, np.ndarray)
-            or points.dtype.fields
-            or points.dtype.kind not in "fiu"
-        ):
-            dtype = getattr(points, "dtype", type(points).__name__)
-            raise PerceptionError(
-                f"--points {path} holds {dtype} values; it must be an N x 3 array of numbers "
-                "(x, y, z in metres, camera frame)"
-            )
-        if points.ndim != 2 or points.shape[1] != 3:
-            raise PerceptionError(f"--points {path} has shape {points.shape}; it must be N x 3")
-        points = points.astype(np.float64)
+            points = read_points(path)
+        except ValueError as exc:
+            raise PerceptionError(f"--points {path} {exc}") from None
     return Frame(index=0, stamp=0.0, color=color, depth=depth, points_camera=points)
 
 

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from dough_framework.errors import RecordingError
+from dough_framework.perception.points_file import read_points
 from dough_framework.plugin_manager import DoughPluginManager, build_plugin_manager
 from dough_framework.recording.writer import RecordingWriter
 from dough_framework.types import FloatArray, Frame
@@ -30,12 +31,9 @@ DOUGH = "dough-colors"
 
 def _cloud(path: Path) -> FloatArray:
     try:
-        points = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise RecordingError(f"{path}: not a numpy cloud: {exc}") from None
-    if points.ndim != 2 or points.shape[1] != 3 or not np.issubdtype(points.dtype, np.floating):
-        raise RecordingError(f"{path}: cloud of shape {points.shape} is not N x 3 floats")
-    return np.asarray(points, dtype=np.float64)
+        return read_points(path)
+    except ValueError as exc:
+        raise RecordingError(f"{path} {exc}") from None
 
 
 def _image(path: Path) -> np.ndarray:
