@@ -134,7 +134,7 @@ def test_target_parameters_from_the_command_line(
         (["color", "--points", "string_points"], "it must be an N x 3 array of numbers"),
         (["color", "--points", "record_points"], "it must be an N x 3 array of numbers"),
         (["color", "--points", "flat_points"], "has shape (12,); it must be N x 3"),
-        (["color", "--points", "text_points"], "it holds pickled objects, which are never loaded"),
+        (["color", "--points", "text_points"], "pickled objects, which are never loaded"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(

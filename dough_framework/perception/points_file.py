@@ -17,8 +17,8 @@ def read_points(path: Path) -> FloatArray:
     except (OSError, ValueError) as exc:
         if "pickle" in str(exc):  # numpy suggests unpickling it: data files never are
             raise ValueError(
-                "is not a numpy .npy array of numbers (it holds pickled objects, which are "
-                "never loaded; save the cloud with numpy.save)"
+                "is not a numpy .npy array of numbers (numpy takes it for pickled objects, "
+                "which are never loaded; save the cloud with numpy.save)"
             ) from None
         raise ValueError(f"is not a numpy .npy array: {exc}") from None
     if not isinstance(points, np.ndarray) or points.dtype.fields or points.dtype.kind not in "fiu":
