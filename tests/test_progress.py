@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from dough_framework.experiments.sweep_progress import JobState, SweepState
+from dough_framework.experiments.sweep_progress import JobState, SweepState, read_sweep
 from dough_framework.progress import Progress, duration, time_left_s
 
 
@@ -112,3 +112,23 @@ def test_sweep_line_counts_jobs_and_extrapolates_the_rate() -> None:
     done = SweepState(sweep, total=2, started=1000.0, jobs=jobs[:2])
     assert done.over() and "2/2 finished" in done.line(now=5000.0)
     assert "20 s elapsed, about 0 s left" in done.line(now=5000.0)  # ends at the last job
+
+
+def test_a_job_whose_status_cannot_be_read_counts_failed_with_the_reason(tmp_path: Path) -> None:
+    """The status is written when a job ends; a cut or foreign one is not a running job."""
+    for name, status in (
+        ("0", b"{cut"),
+        ("1", b"\x00\xff"),
+        ("2", b"[1]"),
+        ("3", b'{"wall_s": 2}'),
+    ):
+        job = tmp_path / name
+        (job / ".hydra").mkdir(parents=True)
+        (job / "job_status.json").write_bytes(status)
+    (tmp_path / "4" / ".hydra").mkdir(parents=True)  # no status yet: running
+    state = read_sweep(tmp_path)
+    by_name = {job.path.name: job for job in state.jobs}
+    assert [by_name[n].state for n in "01234"] == ["failed"] * 3 + ["done", "running"]
+    assert "unreadable (JSONDecodeError)" in str(by_name["0"].error)
+    assert "unreadable (UnicodeDecodeError)" in str(by_name["1"].error)
+    assert "holds no status object" in str(by_name["2"].error)

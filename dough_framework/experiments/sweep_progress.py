@@ -8,7 +8,7 @@ the same line is available from another terminal while the sweep runs::
     dough sweep-status outputs/experiments/A/<time>
 
 A job folder is one with Hydra's ``.hydra/`` inside. It is *failed* when its status
-says so or it holds ``error.txt`` (the app writes it for a run that raised) or
+says so or cannot be read, or it holds ``error.txt`` (the app writes it for a run that raised) or
 ``failed.txt`` (a run that ended on a failure: sensor, perception, veto, actuator,
 roll), *done* when it has a status, else *running* (or killed). The number of jobs comes from the
 basic sweeper's grid in ``multirun.yaml``.
@@ -143,13 +143,17 @@ def read_job(path: Path) -> JobState:
     status: dict[str, Any] = {}
     status_file = path / STATUS_FILE
     ended = status_file.stat().st_mtime if status_file.is_file() else None
-    if status_file.is_file():
+    error = None
+    if status_file.is_file():  # written when the job ended: unreadable, it ended badly
         try:
             loaded = json.loads(status_file.read_text())
-            status = loaded if isinstance(loaded, dict) else {}
-        except (OSError, ValueError):
-            status = {}
-    error = status.get("error")
+        except (OSError, ValueError) as exc:
+            loaded = None
+            error = f"{STATUS_FILE} unreadable ({type(exc).__name__}): the job's end is unknown"
+        status = loaded if isinstance(loaded, dict) else {}
+        if error is None and not status:
+            error = f"{STATUS_FILE} holds no status object: the job's end is unknown"
+    error = status.get("error", error)
     for error_file in (path / ERROR_FILE, path / FAILED_FILE):
         if error is None and error_file.is_file():
             error = error_summary(error_file.read_text(errors="replace"))
