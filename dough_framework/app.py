@@ -145,7 +145,14 @@ def _run(cfg: DictConfig, output_dir: Path, multirun: bool, pm: DoughPluginManag
         (output_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
         print(f"run in {output_dir} failed: {exc}", file=sys.stderr)
         return None
-    except Exception:
+    except Exception as exc:
+        if not multirun and isinstance(exc, OSError) and exc.filename:  # a path, one line
+            print(
+                f"dough run: error: {exc.filename}: {exc.strerror}; "
+                "check the path and its permissions",
+                file=sys.stderr,
+            )
+            sys.exit(2)
         if not multirun:
             raise
         (output_dir / "error.txt").write_text(traceback.format_exc())

@@ -75,7 +75,11 @@ class Kernel:
 
     def _register_observers(self, stack: ExitStack) -> None:
         for name, params in dict(self.config.get("observers") or {}).items():
-            observer = self.pm.registry("observers").create(name, self.plugin_ctx, params)
+            try:
+                observer = self.pm.registry("observers").create(name, self.plugin_ctx, params)
+            except BaseException:
+                self._end()  # the observers made so far end the run (the recorder its file)
+                raise
             plugin = self.pm.register(observer, name=f"observer:{name}")
             stack.callback(self._unregister, plugin)
 

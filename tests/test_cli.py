@@ -138,3 +138,16 @@ def test_a_run_folder_that_cannot_be_made_is_one_line(tmp_path: Path) -> None:
         assert errors == [f"dough run: error: {key}={folder}: {reason}"]
         assert "Traceback" not in proc.stderr
     assert blocker.read_text() == "a file, not a folder"
+
+
+def test_a_file_of_the_run_that_cannot_be_written_is_one_line(tmp_path: Path) -> None:
+    """A folder where the run's CSV log goes: the path and the reason, exit code 2."""
+    run = tmp_path / "run"
+    (run / "log.csv").mkdir(parents=True)
+    proc = _dough("run", "+resolution=qvga", "max_rolls=1", f"hydra.run.dir={run}", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if "error" in line]
+    assert errors == [
+        f"dough run: error: {run / 'log.csv'}: Is a directory; check the path and its permissions"
+    ]

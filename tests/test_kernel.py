@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -200,3 +201,37 @@ def test_every_policy_combination_runs(
         assert record.metrics is not None and 0.0 <= record.metrics.iou <= 1.0
         if record.plan is not None:
             assert record.plan.stroke.kind in {"roll", "shrink_forward", "shrink_side"}
+
+
+def test_an_observer_that_cannot_be_built_ends_the_run_for_those_built_before(
+    tmp_path: Path,
+) -> None:
+    """The recorder has opened its file when the report refuses its params: it still
+    sees the run end, so the recording is closed (complete, stop reason "error")."""
+    from dough_framework.recording.reader import read_recording
+
+    pm = _pm()
+    config = compose_config(["observers=[recorder,report]", "max_rolls=1"], pm)
+    config["observers"]["report"]["plot"] = "sub/report.png"
+    with pytest.raises(ConfigError, match="must be a plain name in the run folder"):
+        run_episode(config, tmp_path, pm)
+    recording = read_recording(tmp_path / "recording.mcap")
+    assert recording.complete and recording.stop_reason == "error"
+    assert pm.get_plugin("observer:recorder") is None  # nothing stays registered
+
+
+@pytest.mark.parametrize(
+    ("observer", "key", "value", "message"),
+    [
+        ("progress", "stream", "weird", "progress stream 'weird' unknown; use stdout or stderr"),
+        ("recorder", "csv", "/tmp/log.csv", "recorder csv '/tmp/log.csv' must be a plain file"),
+    ],
+)
+def test_observer_params_that_name_no_stream_or_file_are_refused(
+    tmp_path: Path, observer: str, key: str, value: str, message: str
+) -> None:
+    pm = _pm()
+    config = compose_config([f"observers=[{observer}]", "max_rolls=0"], pm)
+    config["observers"][observer][key] = value
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        run_episode(config, tmp_path, pm)

@@ -8,6 +8,7 @@ from typing import TextIO
 
 from dough_framework import hookimpl
 from dough_framework.context import RunContext
+from dough_framework.errors import ConfigError
 from dough_framework.registry import Params, Register
 from dough_framework.types import IterationRecord
 
@@ -64,7 +65,10 @@ class Progress:
 
 def make_progress(params: ProgressParams, ctx: RunContext) -> Progress:
     """Progress lines on the console."""
-    return Progress(sys.stderr if params.stream == "stderr" else sys.stdout)
+    streams = {"stdout": sys.stdout, "stderr": sys.stderr}
+    if params.stream not in streams:
+        raise ConfigError(f"progress stream {params.stream!r} unknown; use stdout or stderr")
+    return Progress(streams[params.stream])
 
 
 @hookimpl

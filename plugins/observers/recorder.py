@@ -49,6 +49,11 @@ class Recorder:
     def __init__(self, params: RecorderParams, ctx: RunContext) -> None:
         if not params.file or "/" in params.file:
             raise ConfigError(f"recorder file {params.file!r} must be a plain file name")
+        if "/" in params.csv:
+            raise ConfigError(
+                f"recorder csv {params.csv!r} must be a plain file name in the run folder "
+                '("" for none)'
+            )
         self.writer = RecordingWriter(
             ctx.output_dir / params.file,
             compression=params.compression,
