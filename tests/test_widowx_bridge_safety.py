@@ -400,3 +400,27 @@ def test_the_bridge_refuses_to_start_with_a_whitespace_token(
     err = capsys.readouterr().err.strip()
     assert err.startswith("widowx_bridge: error: refusing to bind '0.0.0.0' without a token")
     assert "\n" not in err
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--link-timeout-s", "inf"], "link_timeout_s = inf must be a positive, finite number"),
+        (["--link-timeout-s", "30"], "link_timeout_s = 30 s is above 10 s: a lost link must stop"),
+        (["--heartbeat-s", "nan"], "heartbeat_s = nan must be a positive, finite number"),
+        (["--period-s", "0"], "period_s = 0.0 must be a positive, finite number"),
+        (["--box", "nan", "1", "0", "1", "0", "1"], "a box needs 3 finite minima and 3 finite"),
+        (["--port", "70000"], "port 70000 is not a TCP port (0-65535"),
+        (["--time-scale", "-1"], "--time-scale -1.0 must be a finite number >= 0"),
+    ],
+)
+def test_settings_that_would_weaken_the_fail_safe_stop_the_bridge_in_one_line(
+    args: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """An infinite link timeout would never stop the arm on a lost link; a NaN box edge
+    would hide the box; a port out of range was a traceback."""
+    port = [] if "--port" in args else ["--port", "0"]
+    assert main(["--backend", "sim", *port, *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("widowx_bridge: error: ") and message in err, err
+    assert "\n" not in err

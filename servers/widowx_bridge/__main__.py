@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import signal
 import sys
@@ -74,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     b = args.box
     try:
+        if not (math.isfinite(args.time_scale) and args.time_scale >= 0):
+            raise ValueError(f"--time-scale {args.time_scale} must be a finite number >= 0")
         box = Box((b[0], b[2], b[4]), (b[1], b[3], b[5]))
         token = read_token(args.token_file)
         check_bind(args.host, token)

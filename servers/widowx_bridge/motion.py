@@ -54,7 +54,9 @@ class Box:
     """An axis-aligned box in the base frame (metres)."""
 
     def __init__(self, lo: Sequence[float], hi: Sequence[float]) -> None:
-        if len(lo) != 3 or len(hi) != 3 or any(a >= b for a, b in zip(lo, hi)):
+        if len(lo) != 3 or len(hi) != 3 or not all(map(math.isfinite, [*lo, *hi])):
+            raise ValueError("a box needs 3 finite minima and 3 finite maxima in metres")
+        if any(a >= b for a, b in zip(lo, hi)):
             raise ValueError("a box needs x, y, z minima below their maxima")
         self.lo = [float(v) for v in lo]
         self.hi = [float(v) for v in hi]

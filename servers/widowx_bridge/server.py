@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import select
 import socket
 import threading
@@ -38,6 +39,9 @@ log = logging.getLogger("widowx_bridge")
 #: How long a new connection waits for a connected client to finish leaving (its
 #: ``bye`` or close still in flight) before it is refused ``busy``.
 LEAVE_GRACE_S = 0.5
+#: The longest ``link_timeout_s`` the bridge takes: silence longer than this always stops
+#: the arm.
+MAX_LINK_TIMEOUT_S = 10.0
 
 
 class BridgeServer:
@@ -63,10 +67,26 @@ class BridgeServer:
         max_pending: int = 4,
     ) -> None:
         check_bind(host, token)
-        if not 0 < heartbeat_s < link_timeout_s:
-            raise ValueError("heartbeat_s must be positive and below link_timeout_s")
-        if not (period_s > 0 and hello_timeout_s > 0 and max_pending >= 1):
-            raise ValueError("period_s and hello_timeout_s must be positive, max_pending >= 1")
+        if not 0 <= port <= 65535:
+            raise ValueError(f"port {port} is not a TCP port (0-65535; 0 picks a free one)")
+        times = {
+            "heartbeat_s": heartbeat_s,
+            "link_timeout_s": link_timeout_s,
+            "period_s": period_s,
+            "hello_timeout_s": hello_timeout_s,
+        }
+        for name, value in times.items():
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} = {value} must be a positive, finite number of seconds")
+        if link_timeout_s > MAX_LINK_TIMEOUT_S:  # the fail-safe must not be turned off
+            raise ValueError(
+                f"link_timeout_s = {link_timeout_s:g} s is above {MAX_LINK_TIMEOUT_S:g} s: a "
+                "lost link must stop the arm within seconds"
+            )
+        if heartbeat_s >= link_timeout_s:
+            raise ValueError("heartbeat_s must be below link_timeout_s")
+        if max_pending < 1:
+            raise ValueError("max_pending must be >= 1")
         self.backend = backend
         self.key = key_bytes(token)
         self.heartbeat_s = heartbeat_s
