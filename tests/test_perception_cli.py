@@ -74,6 +74,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
         np.save(paths[name], array)
     paths["text_points"] = str(d / "notes.npy")  # not .npy: numpy takes it for a pickle
     Path(paths["text_points"]).write_text("x y z")
+    paths["empty_points"] = str(d / "empty.npy")
+    Path(paths["empty_points"]).write_bytes(b"")
     return paths
 
 
@@ -135,6 +137,7 @@ def test_target_parameters_from_the_command_line(
         (["color", "--points", "record_points"], "it must be an N x 3 array of numbers"),
         (["color", "--points", "flat_points"], "has shape (12,); it must be N x 3"),
         (["color", "--points", "text_points"], "pickled objects, which are never loaded"),
+        (["color", "--points", "empty_points"], "is empty: no numpy .npy array in it"),
     ],
 )
 def test_errors_are_one_line_and_exit_2(

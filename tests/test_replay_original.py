@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from dough_framework.plugins.stops.workspace import outside_workspace
@@ -109,6 +110,21 @@ def test_import_refuses_a_folder_without_captures(tmp_path: Path) -> None:
         import_original(tmp_path, tmp_path / "x.mcap", DoughPluginManager())
     with pytest.raises(RecordingError, match="no such captures folder"):
         import_original(tmp_path / "missing", tmp_path / "x.mcap", DoughPluginManager())
+
+
+def test_a_dough_capture_without_a_readable_cloud_is_named(tmp_path: Path) -> None:
+    dough = tmp_path / "dough-colors"
+    dough.mkdir()
+    cv2.imwrite(str(dough / "green1.png"), np.full((48, 64, 3), 200, np.uint8))
+    with pytest.raises(RecordingError, match=r"pc-green1\.npy: missing cloud of green1\.png"):
+        import_original(tmp_path, tmp_path / "x.mcap", DoughPluginManager())
+    (dough / "pc-green1.npy").write_bytes(b"")
+    with pytest.raises(RecordingError, match=r"pc-green1\.npy is empty: no numpy \.npy array"):
+        import_original(tmp_path, tmp_path / "x.mcap", DoughPluginManager())
+    np.save(dough / "pc-green1.npy", np.zeros((5, 2)))
+    with pytest.raises(RecordingError, match=r"has shape \(5, 2\); it must be N x 3"):
+        import_original(tmp_path, tmp_path / "x.mcap", DoughPluginManager())
+    assert not (tmp_path / "x.mcap").exists()  # nothing written before the captures read
 
 
 def test_import_command_writes_a_recording(

@@ -11,10 +11,13 @@ from dough_framework.types import FloatArray
 
 
 def read_points(path: Path) -> FloatArray:
-    """The N x 3 cloud in ``path`` as float64; ``ValueError`` saying what is wrong."""
+    """The N x 3 cloud in ``path`` as float64; ``ValueError`` saying what is wrong with
+    its contents (an ``OSError`` when it cannot be opened)."""
     try:
         points = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+    except EOFError:
+        raise ValueError("is empty: no numpy .npy array in it") from None
+    except ValueError as exc:
         if "pickle" in str(exc):  # numpy suggests unpickling it: data files never are
             raise ValueError(
                 "is not a numpy .npy array of numbers (numpy takes it for pickled objects, "

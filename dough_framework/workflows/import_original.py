@@ -54,10 +54,12 @@ def capture_frames(folder: Path) -> list[tuple[str, Frame]]:
         )
     frames = []
     for i, path in enumerate([*targets, *dough]):
-        cloud_path = path.with_name(f"pc-{path.stem}.npy")
-        points = _cloud(cloud_path) if path.parent.name == DOUGH else None
-        if path.parent.name == DOUGH and points is None:
-            raise RecordingError(f"{cloud_path}: missing cloud of {path.name}")
+        points = None
+        if path.parent.name == DOUGH:  # each dough capture has its filtered cloud
+            cloud_path = path.with_name(f"pc-{path.stem}.npy")
+            if not cloud_path.is_file():
+                raise RecordingError(f"{cloud_path}: missing cloud of {path.name}")
+            points = _cloud(cloud_path)
         frame = Frame(index=i, stamp=float(i), color=_image(path), points_camera=points)
         frames.append((str(path.relative_to(folder)), frame))
     return frames
