@@ -27,7 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from dough_framework import compose_once
 from dough_framework.config import RunParams
-from dough_framework.errors import ConfigError, DoughError
+from dough_framework.errors import ConfigError, DoughError, os_error_line
 from dough_framework.experiments import ray_launcher, sweep_cache, sweep_check
 from dough_framework.experiments.sweep_progress import FAILED_FILE, read_sweep
 from dough_framework.hydra_front import (
@@ -147,11 +147,7 @@ def _run(cfg: DictConfig, output_dir: Path, multirun: bool, pm: DoughPluginManag
         return None
     except Exception as exc:
         if not multirun and isinstance(exc, OSError) and exc.filename:  # a path, one line
-            print(
-                f"dough run: error: {exc.filename}: {exc.strerror}; "
-                "check the path and its permissions",
-                file=sys.stderr,
-            )
+            print(f"dough run: error: {os_error_line(exc)}", file=sys.stderr)
             sys.exit(2)
         if not multirun:
             raise

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from types import FrameType
 
 from dough_framework import __version__
-from dough_framework.errors import DoughError
+from dough_framework.errors import DoughError, os_error_line
 
 #: Subcommand modules under dough_framework.commands, each with ``add_parser(sub)``.
 COMMANDS: tuple[str, ...] = (
@@ -94,11 +94,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"dough: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # a path the command cannot read or write, a refused connection
-        if exc.filename:
-            message = f"{exc.filename}: {exc.strerror}; check the path and its permissions"
-        else:
-            message = str(exc.strerror or exc)
-        print(f"dough: error: {message}", file=sys.stderr)
+        print(f"dough: error: {os_error_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dough: interrupted; everything recorded so far is kept", file=sys.stderr)

@@ -25,3 +25,11 @@ class HardwareError(DoughError):
 
 class RecordingError(DoughError):
     """A recording file is unreadable, foreign, corrupt or from a newer format."""
+
+
+def os_error_line(exc: OSError) -> str:
+    """What an ``OSError`` says in one line: the path and the reason (a file or folder
+    the command cannot read or write), or the reason alone (a refused connection)."""
+    if exc.filename:
+        return f"{exc.filename}: {exc.strerror}; check the path and its permissions"
+    return str(exc.strerror or exc)
