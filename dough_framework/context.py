@@ -29,6 +29,11 @@ Maker = Callable[[str, Any, "RunContext"], Any]
 ParamsOf = Callable[[str, Any], Any]
 
 
+def plain_name(name: str) -> bool:
+    """Whether ``name`` names a file directly in the run folder (observers' outputs)."""
+    return bool(name) and "/" not in name and name not in (".", "..")
+
+
 class DeviceChannel:
     """Objects shared by the devices (sensors, actuators) of one run, by key and type."""
 

@@ -8,10 +8,10 @@ the same line is available from another terminal while the sweep runs::
     dough sweep-status outputs/experiments/A/<time>
 
 A job folder is one with Hydra's ``.hydra/`` inside. It is *failed* when its status
-says so or cannot be read, or it holds ``error.txt`` (the app writes it for a run that raised) or
-``failed.txt`` (a run that ended on a failure: sensor, perception, veto, actuator,
-roll), *done* when it has a status, else *running* (or killed). The number of jobs comes from the
-basic sweeper's grid in ``multirun.yaml``.
+says so or cannot be read, or it holds ``error.txt`` (the app writes it for a run that
+raised) or ``failed.txt`` (a run that ended on a failure: sensor, perception, veto,
+actuator, roll), *done* when it has a status, else *running* (or killed). The number of
+jobs comes from the basic sweeper's grid in ``multirun.yaml``.
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from dough_framework import hookimpl
-from dough_framework.context import RunContext
+from dough_framework.context import RunContext, plain_name
 from dough_framework.errors import ConfigError, RecordingError
 from dough_framework.recording.csv_log import LogWriter, log_params
 from dough_framework.recording.writer import RecordingWriter
@@ -47,9 +47,9 @@ class Recorder:
     """Writes the recording and the log of one run."""
 
     def __init__(self, params: RecorderParams, ctx: RunContext) -> None:
-        if not params.file or "/" in params.file:
+        if not plain_name(params.file):
             raise ConfigError(f"recorder file {params.file!r} must be a plain file name")
-        if "/" in params.csv:
+        if params.csv and not plain_name(params.csv):
             raise ConfigError(
                 f"recorder csv {params.csv!r} must be a plain file name in the run folder "
                 '("" for none)'

@@ -14,7 +14,7 @@ from pathlib import Path
 import cv2
 
 from dough_framework import hookimpl
-from dough_framework.context import RunContext
+from dough_framework.context import RunContext, plain_name
 from dough_framework.errors import ConfigError
 from dough_framework.overlay import annotate_plan, method_name, run_rig
 from dough_framework.registry import Params, Register
@@ -63,7 +63,7 @@ class Report:
 
     def __init__(self, params: ReportParams, ctx: RunContext) -> None:
         for value in (params.plot, params.frames):
-            if "/" in value or value in (".", ".."):
+            if value and not plain_name(value):
                 raise ConfigError(f"report file {value!r} must be a plain name in the run folder")
         self.params = params
         self.rig = run_rig(ctx)

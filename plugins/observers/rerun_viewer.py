@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from dough_framework import hookimpl
-from dough_framework.context import RunContext
+from dough_framework.context import RunContext, plain_name
 from dough_framework.errors import ConfigError
 from dough_framework.overlay import dough_contours, run_rig, to_px
 from dough_framework.recording.format import dumps
@@ -54,7 +54,7 @@ class RerunViewer:
     def __init__(self, params: RerunParams, ctx: RunContext) -> None:
         import rerun as rr  # 0.6 s: imported when a viewer is used, not at load
 
-        if "/" in params.file:
+        if params.file and not plain_name(params.file):
             raise ConfigError(f"rerun file {params.file!r} must be a plain name in the run folder")
         if not params.file and not params.spawn:
             raise ConfigError("observer rerun needs file=NAME.rrd or spawn=true")
