@@ -40,6 +40,7 @@ def test_mean_curves_count_the_runs_that_reached_each_iteration() -> None:
     assert c.rolls == pytest.approx(2.0)
     assert c.final_iou == pytest.approx(0.3)
     assert c.final_iou_std == pytest.approx(0.2)  # population std of 0.5 and 0.1
+    assert c.final_iou_sample_std == pytest.approx(0.2 * 2**0.5)  # Bessel's correction
     assert c.iou[2] == pytest.approx(0.2)
     assert c.sd["iou"][1] == pytest.approx(0.0)
     assert np.isnan(c.sd["iou"][2])  # one run: no spread

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -37,6 +38,7 @@ from dough_framework.workflows.calibration import (
     SPREAD_FIELDS,
     START_METHODS,
     VALIDATION,
+    Curves,
     Simulator,
     describe,
     fit_error,
@@ -228,6 +230,13 @@ def _material_changes(pairs: list[str]) -> dict[str, Any]:
     return changes
 
 
+def _std_ratio(sim: Curves, real: Curves) -> str:
+    """The final IoU's spread, sim over real, compared like with like: both sample stds
+    (the population std of 3 real runs reads low against one of 10 or 30 sim runs)."""
+    a, b = sim.final_iou_sample_std, real.final_iou_sample_std
+    return f"; sample std ratio sim/real {a / b:.2f}" if math.isfinite(a) and b > 0 else ""
+
+
 def _shown(values: dict[str, Any]) -> str:
     """``field=value, ...``, numbers to 4 significant digits."""
     return ", ".join(
@@ -342,7 +351,7 @@ def _calibrate(
         s = sim[start]
         print(
             f"  {start:14s} final IoU sim {s.final_iou:.3f} +- {s.final_iou_std:.3f}, real "
-            f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std); "
+            f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std" + _std_ratio(s, r) + "); "
             f"final max height sim {s.final_max_height_mm:.1f} mm, "
             f"real {r.final_max_height_mm:.1f}"
             + (

@@ -116,7 +116,10 @@ class Curves:
     :data:`QUANTITIES`; the number of runs that reached each iteration; each run's
     number of rolls (``rolls_each``; their mean: ``rolls``); the mean and the
     population std of the final IoU, and the mean final max height, each over every
-    run's own last row (the mean curve's last point holds only the longest runs)."""
+    run's own last row (the mean curve's last point holds only the longest runs).
+    ``final_iou_sample_std`` is that spread with Bessel's correction: compare it, not
+    the population std, between a sim and a real set of different sizes (the square of
+    a population std of 3 runs averages 2/3 of the variance, of 30 runs 29/30)."""
 
     mean: dict[str, FloatArray]
     sd: dict[str, FloatArray]
@@ -129,6 +132,11 @@ class Curves:
     @property
     def rolls(self) -> float:
         return float(np.mean(self.rolls_each))
+
+    @property
+    def final_iou_sample_std(self) -> float:
+        n = len(self.rolls_each)
+        return self.final_iou_std * math.sqrt(n / (n - 1)) if n > 1 else math.nan
 
     @property
     def iou(self) -> FloatArray:
