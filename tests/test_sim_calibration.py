@@ -23,6 +23,7 @@ from dough_framework.workflows.calibration import (
     break_up,
     fit_error,
     real_curves,
+    welch_test,
 )
 
 LOGS = EXP01
@@ -39,6 +40,7 @@ def test_mean_curves_count_the_runs_that_reached_each_iteration() -> None:
     assert list(c.runs) == [2, 2, 1, 1]
     assert c.rolls == pytest.approx(2.0)
     assert c.final_iou == pytest.approx(0.3)
+    assert c.final_ious == (0.5, 0.1)  # each run's own last row
     assert c.final_iou_std == pytest.approx(0.2)  # population std of 0.5 and 0.1
     assert c.final_iou_sample_std == pytest.approx(0.2 * 2**0.5)  # Bessel's correction
     assert c.iou[2] == pytest.approx(0.2)
@@ -67,6 +69,22 @@ def test_real_play_doh_final_heights_are_the_runs_own_last_rows() -> None:
         ]
         assert len(lasts) == 3
         assert curves.final_max_height_mm == pytest.approx(np.mean(lasts))
+
+
+def test_welch_test_weighs_the_mean_difference_by_both_standard_errors() -> None:
+    sim, real = [0.50, 0.55, 0.60, 0.45, 0.52], [0.30, 0.40, 0.35]
+    result = welch_test(sim, real)
+    assert result is not None
+    t, p = result
+    se = np.sqrt(np.var(sim, ddof=1) / len(sim) + np.var(real, ddof=1) / len(real))
+    assert t == pytest.approx((np.mean(sim) - np.mean(real)) / se)
+    assert 0.0 < p < 0.05
+    assert welch_test(real, sim) == pytest.approx((-t, p))  # symmetric
+    assert welch_test([0.40, 0.30, 0.35], real) == pytest.approx((0.0, 1.0))  # equal means
+    noisier = welch_test(sim, [0.05, 0.65, 0.35])  # the same real mean, a wider spread
+    assert noisier is not None and noisier[1] > p
+    assert welch_test([0.5], real) is None  # one run has no spread
+    assert welch_test([0.4, 0.4], [0.4, 0.4]) is None  # neither side varies
 
 
 def test_the_spread_is_the_sample_standard_deviation_over_runs() -> None:

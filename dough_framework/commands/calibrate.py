@@ -16,7 +16,7 @@ import argparse
 import dataclasses
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,7 @@ from dough_framework.workflows.calibration import (
     fit_material,
     real_curves,
     run_overrides,
+    welch_test,
 )
 
 #: The real logs next to the repository (the reference data of the project).
@@ -237,6 +238,12 @@ def _std_ratio(sim: Curves, real: Curves) -> str:
     return f"; sample std ratio sim/real {a / b:.2f}" if math.isfinite(a) and b > 0 else ""
 
 
+def _welch(sim: Sequence[float], real: Sequence[float]) -> str:
+    """Whether the runs tell the two means apart: Welch's t and its p-value."""
+    test = welch_test(sim, real)
+    return f"Welch t {test[0]:+.1f}, p {test[1]:.2g}" if test else ""
+
+
 def _shown(values: dict[str, Any]) -> str:
     """``field=value, ...``, numbers to 4 significant digits."""
     return ", ".join(
@@ -349,11 +356,16 @@ def _calibrate(
     )
     for start, r in real.items():
         s = sim[start]
+        iou_test = _welch(s.final_ious, r.final_ious)
+        height_test = _welch(s.final_max_heights_mm, r.final_max_heights_mm)
         print(
             f"  {start:14s} final IoU sim {s.final_iou:.3f} +- {s.final_iou_std:.3f}, real "
-            f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std" + _std_ratio(s, r) + "); "
-            f"final max height sim {s.final_max_height_mm:.1f} mm, "
+            f"{r.final_iou:.3f} +- {r.final_iou_std:.3f} (population std"
+            + _std_ratio(s, r)
+            + (f"; {iou_test}" if iou_test else "")
+            + f"); final max height sim {s.final_max_height_mm:.1f} mm, "
             f"real {r.final_max_height_mm:.1f}"
+            + (f" ({height_test})" if height_test else "")
             + (
                 f"; rolls before the stop: sim {s.rolls:.1f}, real {r.rolls:.1f}"
                 if use_rolls

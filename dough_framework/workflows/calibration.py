@@ -42,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats
 from scipy.optimize import minimize
 
 from dough_framework.errors import ConfigError
@@ -114,20 +115,32 @@ class Curves:
     """Per iteration, over the runs that reached it: the mean (``mean[q]``) and the
     sample standard deviation (``sd[q]``, NaN below 2 runs) of every quantity of
     :data:`QUANTITIES`; the number of runs that reached each iteration; each run's
-    number of rolls (``rolls_each``; their mean: ``rolls``); the mean and the
-    population std of the final IoU, and the mean final max height, each over every
-    run's own last row (the mean curve's last point holds only the longest runs).
-    ``final_iou_sample_std`` is that spread with Bessel's correction: compare it, not
-    the population std, between a sim and a real set of different sizes (the square of
-    a population std of 3 runs averages 2/3 of the variance, of 30 runs 29/30)."""
+    number of rolls (``rolls_each``; their mean: ``rolls``); each run's own last IoU and
+    last max height (``final_ious``, ``final_max_heights_mm``: the mean curve's last
+    point holds only the longest runs), and from them the final IoU's mean and
+    population std and the mean final max height. ``final_iou_sample_std`` is that
+    spread with Bessel's correction: compare it, not the population std, between a sim
+    and a real set of different sizes (the square of a population std of 3 runs
+    averages 2/3 of the variance, of 30 runs 29/30)."""
 
     mean: dict[str, FloatArray]
     sd: dict[str, FloatArray]
     runs: FloatArray
     rolls_each: tuple[int, ...]
-    final_iou: float
-    final_iou_std: float
-    final_max_height_mm: float
+    final_ious: tuple[float, ...]
+    final_max_heights_mm: tuple[float, ...]
+
+    @property
+    def final_iou(self) -> float:
+        return float(np.mean(self.final_ious))
+
+    @property
+    def final_iou_std(self) -> float:
+        return float(np.std(self.final_ious))
+
+    @property
+    def final_max_height_mm(self) -> float:
+        return float(np.mean(self.final_max_heights_mm)) if self.final_max_heights_mm else math.nan
 
     @property
     def rolls(self) -> float:
@@ -193,13 +206,23 @@ def _mean_curves(series: Sequence[Run]) -> Curves:
             mean[q] = np.nansum(table, axis=0) / np.where(count > 0, count, np.nan)
             centred = np.where(np.isfinite(table), table - mean[q], 0.0)
             sd[q] = np.sqrt(np.sum(centred**2, axis=0) / np.where(count > 1, count - 1, np.nan))
-    finals = np.array([run.iou[-1] for run in series])
+    finals = tuple(float(run.iou[-1]) for run in series)
     heights = [run.max_height_mm[np.isfinite(run.max_height_mm)] for run in series]
-    lasts = [h[-1] for h in heights if h.size]
-    final_height = float(np.mean(lasts)) if lasts else math.nan
+    lasts = tuple(float(h[-1]) for h in heights if h.size)
     runs = np.array([sum(len(run.iou) > i for run in series) for i in range(n)], dtype=np.float64)
     each = tuple(len(run.iou) - 1 for run in series)
-    return Curves(mean, sd, runs, each, float(finals.mean()), float(finals.std()), final_height)
+    return Curves(mean, sd, runs, each, finals, lasts)
+
+
+def welch_test(sim: Sequence[float], real: Sequence[float]) -> tuple[float, float] | None:
+    """Welch's t statistic of the mean difference sim - real and its two-sided p-value
+    (unequal variances and sizes: 3 real runs against 10-30 simulated ones); None where
+    a side has fewer than 2 values or neither varies. A p-value near 1 says the real
+    runs cannot tell the two means apart; a small one, that the difference is real."""
+    if len(sim) < 2 or len(real) < 2 or (np.ptp(sim) == 0 and np.ptp(real) == 0):
+        return None
+    result = stats.ttest_ind(sim, real, equal_var=False)
+    return float(result.statistic), float(result.pvalue)
 
 
 def real_curves(logs_dir: Path, material: str) -> dict[str, Curves]:
